@@ -1,0 +1,90 @@
+"""Static estimator: the least-squares pose of the newest sample alone."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mrisim.estimators.base import register
+from mrisim.pose import Pose
+from mrisim.tracking import TrackerSample, TrackerSetup
+
+__all__ = ["StaticEstimator", "static_fit", "least_squares_state"]
+
+
+def least_squares_state(
+    y: ArrayLike, observation_matrix: ArrayLike, *, weights: ArrayLike | None = None
+) -> NDArray[np.float64] | None:
+    """Linear least-squares state ``x`` (12,) of one sample, ignoring NaN rows.
+
+    Parameters
+    ----------
+    y : array_like, shape (m,)
+        Observation, NaN for missing entries.
+    observation_matrix : array_like, shape (m, 12)
+        ``B``.
+    weights : array_like, shape (m,), optional
+        Row weights (1/sigma) so that points and vectors of different noise
+        levels are combined properly.
+
+    Returns
+    -------
+    ndarray (12,) or None
+        None when the measured rows do not determine ``x`` (rank < 12).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    b = np.asarray(observation_matrix, dtype=np.float64)
+    ok = np.isfinite(y)
+    if ok.sum() < b.shape[1]:
+        return None
+    w = np.ones_like(y) if weights is None else np.asarray(weights, dtype=np.float64)
+    bw = b[ok] * w[ok, None]
+    x, _, rank, _ = np.linalg.lstsq(bw, y[ok] * w[ok], rcond=None)
+    if rank < b.shape[1]:
+        return None
+    return x
+
+
+def static_fit(
+    y: ArrayLike, observation_matrix: ArrayLike, *, weights: ArrayLike | None = None
+) -> Pose | None:
+    """Pose of one sample: linear least squares, then R projected to SO(3).
+
+    This is the Kabsch-style estimate of the paper's static comparison. Returns
+    None when the sample does not determine the pose (too many NaN entries).
+    """
+    x = least_squares_state(y, observation_matrix, weights=weights)
+    return None if x is None else Pose.from_state_vector(x)
+
+
+@register("static")
+class StaticEstimator:
+    """Per-sample least-squares pose, held until a usable sample arrives.
+
+    Samples that do not determine the pose (dropouts) leave the previous
+    estimate in place; before any usable sample the estimate is the reference.
+    """
+
+    name = "static"
+
+    def __init__(self) -> None:
+        self._pose = Pose.identity()
+        self._b: NDArray[np.float64] | None = None
+        self._w: NDArray[np.float64] | None = None
+
+    def reset(self, setup: TrackerSetup) -> None:
+        """Store ``B`` and the row weights; forget the last pose."""
+        self._b = setup.observation_matrix
+        self._w = 1.0 / setup.noise_sigma
+        self._pose = Pose.identity()
+
+    def update(self, sample: TrackerSample) -> None:
+        """Fit the sample; keep the previous pose if it is unusable."""
+        assert self._b is not None, "reset() must be called first"
+        pose = static_fit(sample.y, self._b, weights=self._w)
+        if pose is not None:
+            self._pose = pose
+
+    def predict(self, t_s: float) -> Pose:
+        """The newest fit, whatever ``t_s``."""
+        return self._pose

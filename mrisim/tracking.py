@@ -1,0 +1,256 @@
+"""Tracker model: ground truth to noisy, delayed, possibly missing samples.
+
+The tracker sees N corresponding points and M orientation vectors rigidly
+attached to the head, ``P(t) = R P0 + d 1^T`` and ``V(t) = R V0``, with additive
+Gaussian noise, at a fixed sample period, delivered after a latency. The
+observation of one sample is ``y = [vec(P) column-major; vec(V) column-major]``
+and depends linearly on the pose state ``x = [vec(R); d]`` through
+:func:`observation_matrix` (``y = B x``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "TrackerSetup",
+    "TrackerSample",
+    "TrackerConfig",
+    "MotionTrajectory",
+    "observation_matrix",
+    "simulate_tracking",
+    "default_points_mm",
+    "default_vectors",
+]
+
+
+def default_points_mm() -> NDArray[np.float64]:
+    """Four non-coplanar marker points (3 x 4, mm) about the head's centre."""
+    return np.array(
+        [
+            [60.0, -30.0, -30.0, 0.0],
+            [0.0, 52.0, -52.0, 0.0],
+            [40.0, 40.0, 40.0, 100.0],
+        ]
+    )
+
+
+def default_vectors() -> NDArray[np.float64]:
+    """Two unit orientation vectors (3 x 2): the marker's x and z axes."""
+    return np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+
+
+def observation_matrix(points_mm: ArrayLike, vectors: ArrayLike) -> NDArray[np.float64]:
+    """The tracker observation matrix ``B`` of ``y = B x``.
+
+    Parameters
+    ----------
+    points_mm : array_like, shape (3, N)
+        Reference points ``P0`` (mm).
+    vectors : array_like, shape (3, M)
+        Reference orientation vectors ``V0``; M may be 0.
+
+    Returns
+    -------
+    ndarray, shape (3N + 3M, 12)
+        ``[[kron(P0^T, I3), kron(1_N, I3)], [kron(V0^T, I3), 0]]``.
+    """
+    p0 = np.asarray(points_mm, dtype=np.float64).reshape(3, -1)
+    v0 = np.asarray(vectors, dtype=np.float64).reshape(3, -1)
+    eye = np.eye(3)
+    top = np.hstack([np.kron(p0.T, eye), np.kron(np.ones((p0.shape[1], 1)), eye)])
+    bottom = np.hstack([np.kron(v0.T, eye), np.zeros((3 * v0.shape[1], 3))])
+    return np.vstack([top, bottom])
+
+
+@dataclass(frozen=True)
+class TrackerSetup:
+    """What an estimator is told before the first sample.
+
+    Attributes
+    ----------
+    points_mm : ndarray, shape (3, N)
+        Reference points ``P0`` that the estimator must use (the first
+        measurement by default, so its noise is part of the problem).
+    vectors : ndarray, shape (3, M)
+        Reference orientation vectors ``V0``.
+    sigma_points_mm : float
+        Noise standard deviation of each point coordinate (mm).
+    sigma_vectors : float
+        Noise standard deviation of each orientation-vector coordinate (in the
+        vectors' own length unit).
+    period_s : float
+        Tracker sample period (s).
+    latency_s : float
+        Delay from a sample's time to its arrival (s).
+    """
+
+    points_mm: NDArray[np.float64]
+    vectors: NDArray[np.float64]
+    sigma_points_mm: float
+    sigma_vectors: float
+    period_s: float
+    latency_s: float
+
+    @property
+    def n_points(self) -> int:
+        """Number of points N."""
+        return int(self.points_mm.shape[1])
+
+    @property
+    def n_vectors(self) -> int:
+        """Number of orientation vectors M."""
+        return int(self.vectors.shape[1])
+
+    @property
+    def observation_matrix(self) -> NDArray[np.float64]:
+        """``B`` of ``y = B x``, shape (3N + 3M, 12)."""
+        return observation_matrix(self.points_mm, self.vectors)
+
+    @property
+    def noise_sigma(self) -> NDArray[np.float64]:
+        """Per-row noise standard deviation of ``y``, shape (3N + 3M,)."""
+        return np.concatenate(
+            [
+                np.full(3 * self.n_points, self.sigma_points_mm),
+                np.full(3 * self.n_vectors, self.sigma_vectors),
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class TrackerSample:
+    """One tracker measurement.
+
+    Attributes
+    ----------
+    t_s : float
+        Time at which the measurement was taken (s).
+    arrival_s : float
+        Time at which it reaches the estimator (``t_s + latency``).
+    y : ndarray, shape (3N + 3M,)
+        ``[vec(P); vec(V)]``; NaN marks a missing entry (a dropout).
+    """
+
+    t_s: float
+    arrival_s: float
+    y: NDArray[np.float64] = field(repr=False)
+
+
+class MotionTrajectory(Protocol):
+    """Ground-truth rigid motion, evaluated at any times."""
+
+    def rotations_translations(
+        self, t_s: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Rotations (n, 3, 3) and translations (n, 3) in mm at times ``t_s`` (n,)."""
+        ...
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker geometry and noise, in the units the names say.
+
+    Attributes
+    ----------
+    points_mm : ndarray, shape (3, N)
+        Marker points at the reference pose (mm).
+    vectors : ndarray, shape (3, M)
+        Orientation vectors at the reference pose (any length).
+    sigma_points_mm : float
+        Noise on each point coordinate (mm).
+    sigma_vectors : float
+        Noise on each vector coordinate.
+    period_s : float
+        Sample period (s).
+    latency_s : float
+        Delivery delay (s).
+    dropout_probability : float
+        Probability that one sample's entry is missing (NaN), independently.
+    reference : {"first_measurement", "geometry"}
+        ``P0, V0`` handed to the estimators: the first (noisy) measurement, as
+        in the paper, or the known geometry.
+    """
+
+    points_mm: NDArray[np.float64] = field(default_factory=default_points_mm)
+    vectors: NDArray[np.float64] = field(default_factory=default_vectors)
+    sigma_points_mm: float = 0.1
+    sigma_vectors: float = 0.1
+    period_s: float = 0.005
+    latency_s: float = 0.005
+    dropout_probability: float = 0.0
+    reference: Literal["first_measurement", "geometry"] = "first_measurement"
+
+
+def simulate_tracking(
+    motion: MotionTrajectory,
+    config: TrackerConfig,
+    duration_s: float,
+    rng: np.random.Generator,
+) -> tuple[TrackerSetup, list[TrackerSample]]:
+    """Sample the tracker over ``[0, duration_s]``.
+
+    Parameters
+    ----------
+    motion : MotionTrajectory
+        Ground truth.
+    config : TrackerConfig
+        Geometry, noise and timing.
+    duration_s : float
+        Samples are taken at ``0, period, 2 period, ...`` up to and including
+        ``duration_s``.
+    rng : numpy.random.Generator
+        Source of the noise and dropouts.
+
+    Returns
+    -------
+    setup : TrackerSetup
+        Reference geometry (the first measurement by default) and noise levels.
+    samples : list of TrackerSample
+        In time order. The first sample (t = 0) never has dropouts, since it
+        may serve as the reference.
+    """
+    p0 = np.asarray(config.points_mm, dtype=np.float64).reshape(3, -1)
+    v0 = np.asarray(config.vectors, dtype=np.float64).reshape(3, -1)
+    n_samples = int(np.floor(duration_s / config.period_s + 1e-9)) + 1
+    t_s = np.arange(n_samples) * config.period_s
+    rot, d = motion.rotations_translations(t_s)
+    points = np.einsum("nij,jk->nik", rot, p0) + d[:, :, None]  # (n, 3, N)
+    vecs = np.einsum("nij,jk->nik", rot, v0)  # (n, 3, M)
+    clean = np.concatenate(
+        [
+            points.transpose(0, 2, 1).reshape(n_samples, -1),
+            vecs.transpose(0, 2, 1).reshape(n_samples, -1),
+        ],
+        axis=1,
+    )
+    sigma = np.concatenate(
+        [np.full(p0.size, config.sigma_points_mm), np.full(v0.size, config.sigma_vectors)]
+    )
+    y = clean + rng.standard_normal(clean.shape) * sigma
+    if config.dropout_probability > 0:
+        missing = rng.random(y.shape) < config.dropout_probability
+        missing[0] = False
+        y[missing] = np.nan
+    if config.reference == "first_measurement":
+        ref_p = y[0, : p0.size].reshape(-1, 3).T
+        ref_v = y[0, p0.size :].reshape(-1, 3).T
+    else:
+        ref_p, ref_v = p0, v0
+    setup = TrackerSetup(
+        points_mm=ref_p.copy(),
+        vectors=ref_v.reshape(3, -1).copy(),
+        sigma_points_mm=config.sigma_points_mm,
+        sigma_vectors=config.sigma_vectors,
+        period_s=config.period_s,
+        latency_s=config.latency_s,
+    )
+    samples = [
+        TrackerSample(t_s=float(t), arrival_s=float(t + config.latency_s), y=y[i].copy())
+        for i, t in enumerate(t_s)
+    ]
+    return setup, samples
