@@ -179,6 +179,8 @@ class StepMotion(_Component):
 class _Episode(_Component):
     """A raised-cosine rotation (and translation) episode about an axis."""
 
+    type: str  # each subclass narrows it to its Literal; declared here to come first
+    axis: Axis = Field(description="Rotation axis: 'x', 'y', 'z' or a 3-vector (normalised).")
     onset_s: NonNegative = Field(description="Start of the episode (s).")
     duration_s: Positive = Field(
         description="Rise plus fall time of the raised cosine (s), not counting hold_s."
@@ -194,7 +196,7 @@ class _Episode(_Component):
 
     @model_validator(mode="after")
     def _axis_nonzero(self):
-        axis = self.axis  # type: ignore[attr-defined]
+        axis = self.axis
         if not isinstance(axis, str) and not np.linalg.norm(np.asarray(axis)) > 0:
             raise ValueError("axis must be 'x', 'y', 'z' or a nonzero 3-vector")
         return self
@@ -209,7 +211,7 @@ class _Episode(_Component):
         s = _raised_cosine(t_s, self.onset_s, self.duration_s, self.hold_s)
         out = np.empty((t_s.size, 6))
         out[:, :3] = s[:, None] * np.asarray(self.translation_mm)[None, :]
-        out[:, 3:] = _axis_rotation_params(self.axis, self.amplitude_deg * s)  # type: ignore[attr-defined]
+        out[:, 3:] = _axis_rotation_params(self.axis, self.amplitude_deg * s)
         return out
 
 
