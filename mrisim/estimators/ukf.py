@@ -1,0 +1,364 @@
+"""Unscented Kalman filter on a local rotation vector and the translation.
+
+This is the paper's comparison method: state ``x = [w (3) rad; d (3) mm]`` with
+``R = expm(S(w)) R_ref`` (``S(w)`` the skew matrix of ``w``, so ``expm(S(w))``
+is the rotation with rotation vector ``w``), random-walk dynamics
+``x(k+1) = x(k) + gamma(k)``, ``gamma ~ N(0, nu I)`` per sample period, and the
+observation ``y = B [vec(R); d]`` with Gaussian noise of the tracker's sigma.
+filterpy's :class:`~filterpy.kalman.UnscentedKalmanFilter` with
+:class:`~filterpy.kalman.MerweScaledSigmaPoints` does the work.
+
+Re-centring. The paper filters ``S`` itself (``R_ref = I`` for ever). Here,
+whenever the rotation part of the posterior mean exceeds ``recentre_deg``, it is
+folded into the reference, ``R_ref <- expm(S(w)) R_ref``, and ``w`` is reset to
+zero. The covariance is transported to the new chart with the SO(3) left
+Jacobian ``J_l(w)`` (``expm(S(w + delta)) = expm(S(J_l(w) delta)) expm(S(w))``
+to first order), so nothing is lost. For motions below the threshold the filter
+is exactly the paper's; above it, ``w`` stays small, the sigma points stay far
+from the rotation vector's singularity at pi and the estimate is a rotation for
+any motion (20-degree turns included).
+
+Timing. The filter holds the posterior at the newest sample time ``t_n``.
+``update`` first runs the filter's own predict step over
+``sample.t_s - t_n`` (one sample period normally; an all-missing sample still
+advances time), then updates on the finite rows. ``predict(t_s)`` runs the same
+predict step over ``t_s - t_n`` (``h = (t_s - t_n) / period`` sample periods,
+1 with the default timing) on saved copies of the mean and covariance, which are
+restored afterwards, so asking for a pose never changes what the next update
+sees. Subclasses may swap the dynamics by overriding :meth:`UkfEstimator._fx`
+and :meth:`UkfEstimator._process_noise`.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+from mrisim.estimators.base import register
+from mrisim.pose import Pose
+from mrisim.tracking import TrackerSample, TrackerSetup
+
+__all__ = [
+    "UkfEstimator",
+    "skew",
+    "so3_left_jacobian",
+    "so3_left_jacobian_inverse",
+    "rotation_from_local",
+    "recentre_transform",
+    "check_positive",
+    "check_recentre_deg",
+]
+
+# Tolerance (s) below which two sample times count as the same instant.
+_TIME_EPS_S = 1e-12
+
+
+def skew(w: ArrayLike) -> NDArray[np.float64]:
+    """Skew-symmetric matrix ``S(w)`` with ``S(w) v = w x v``."""
+    a, b, c = np.asarray(w, dtype=np.float64).reshape(3)
+    return np.array([[0.0, -c, b], [c, 0.0, -a], [-b, a, 0.0]])
+
+
+def so3_left_jacobian(w: ArrayLike) -> NDArray[np.float64]:
+    """Left Jacobian of SO(3), ``expm(S(w + delta)) ~ expm(S(J_l(w) delta)) expm(S(w))``.
+
+    ``J_l(w) = I + (1 - cos t) / t^2 S + (t - sin t) / t^3 S^2`` with ``t = |w|``
+    (rad); a Taylor series below 1e-6 rad.
+    """
+    w = np.asarray(w, dtype=np.float64).reshape(3)
+    s = skew(w)
+    t = float(np.linalg.norm(w))
+    if t < 1e-6:
+        return np.eye(3) + s / 2.0 + s @ s / 6.0
+    return np.eye(3) + (1.0 - np.cos(t)) / t**2 * s + (t - np.sin(t)) / t**3 * (s @ s)
+
+
+def so3_left_jacobian_inverse(w: ArrayLike) -> NDArray[np.float64]:
+    """Inverse of :func:`so3_left_jacobian` (maps a left increment to a change of ``w``)."""
+    return np.linalg.inv(so3_left_jacobian(w))
+
+
+def rotation_from_local(w: ArrayLike, r_ref: ArrayLike) -> NDArray[np.float64]:
+    """Rotation ``expm(S(w)) R_ref`` of the local rotation vector ``w`` (rad)."""
+    return Rotation.from_rotvec(np.asarray(w, dtype=np.float64)).as_matrix() @ r_ref
+
+
+def recentre_transform(w: ArrayLike, n_state: int, rotation_blocks: tuple[int, ...]) -> Any:
+    """Linear map of a state's deviations into the chart centred at ``expm(S(w)) R_ref``.
+
+    Parameters
+    ----------
+    w : array_like, shape (3,)
+        Local rotation vector (rad) being folded into the reference.
+    n_state : int
+        State dimension.
+    rotation_blocks : tuple of int
+        Start indices of the 3-vectors that live in the rotation chart (the
+        rotation vector, and an angular rate if the state has one).
+
+    Returns
+    -------
+    ndarray, shape (n_state, n_state)
+        ``T`` with ``J_l(w)`` on the given diagonal blocks and the identity
+        elsewhere; the covariance transforms as ``T P T^T``.
+    """
+    t = np.eye(n_state)
+    jac = so3_left_jacobian(w)
+    for i in rotation_blocks:
+        t[i : i + 3, i : i + 3] = jac
+    return t
+
+
+def check_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """A finite positive (or non-negative) float, else ValueError naming ``name``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        allowed = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {allowed}, got {value!r}")
+    return v
+
+
+def check_recentre_deg(value: Any) -> float:
+    """``recentre_deg`` in [0, 90] or None (never re-centre) -> threshold in rad (inf if None)."""
+    if value is None:
+        return float("inf")
+    v = check_positive("recentre_deg", value, allow_zero=True)
+    if v > 90.0:
+        raise ValueError(f"recentre_deg must be in [0, 90] or null (never), got {value!r}")
+    return float(np.radians(v))
+
+
+def _observe(
+    x: NDArray[np.float64],
+    *,
+    b_rot: NDArray[np.float64],
+    b_trans: NDArray[np.float64],
+    r_ref: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Measurement function ``h(x) = B_rot vec(expm(S(w)) R_ref) + B_trans d`` on kept rows."""
+    rot = rotation_from_local(x[:3], r_ref)
+    return b_rot @ rot.reshape(9, order="F") + b_trans @ x[3:]
+
+
+@register("ukf")
+class UkfEstimator:
+    """The paper's UKF: random walk on ``(w, d)``, exact nonlinear observation model.
+
+    Parameters
+    ----------
+    nu : float
+        Random-walk variance per sample period, in rad^2 for the rotation
+        vector and mm^2 for the translation (the paper's single ``nu``, swept
+        over 1e-10 .. 1). The default 1e-4 makes the translation filter's
+        steady-state gain about 0.2 for the default tracker (4 points,
+        0.1 mm), i.e. a time constant of about 5 samples (25 ms) and a
+        translation jitter about 3 times below the static fit's; it leaves
+        the rotation close to the static fit.
+    nu_rotation_rad2, nu_translation_mm2 : float, optional
+        Separate random-walk variances per sample period that override ``nu``
+        for the rotation vector (rad^2) or the translation (mm^2).
+    alpha, beta, kappa : float
+        Merwe scaled sigma-point parameters (spread, prior-distribution
+        weight, secondary scaling); 0.1, 2 and 0 by default.
+    initial_rotation_var_rad2 : float
+        Prior variance of each rotation-vector component at the first sample
+        (rad^2); default (2 deg)^2.
+    initial_translation_var_mm2 : float
+        Prior variance of each translation component at the first sample
+        (mm^2); default (2 mm)^2.
+    recentre_deg : float or None
+        Fold the rotation estimate into the reference when its angle exceeds
+        this (deg, in [0, 90]); 0 re-centres after every update, None never
+        (the paper's parametrisation). Default 10.
+
+    Notes
+    -----
+    The prior at the first sample is the reference pose (identity), which is
+    the true pose at t = 0 by the simulator's convention (exactly so when the
+    reference is the first measurement); every sample, the first included,
+    is then an ordinary update. With the default prior the first update lands
+    on the first sample's weighted least-squares fit to within a fraction of
+    its noise.
+    """
+
+    name = "ukf"
+
+    def __init__(
+        self,
+        *,
+        nu: float = 1e-4,
+        nu_rotation_rad2: float | None = None,
+        nu_translation_mm2: float | None = None,
+        alpha: float = 0.1,
+        beta: float = 2.0,
+        kappa: float = 0.0,
+        initial_rotation_var_rad2: float = float(np.radians(2.0) ** 2),
+        initial_translation_var_mm2: float = 4.0,
+        recentre_deg: float | None = 10.0,
+    ) -> None:
+        nu = check_positive("nu", nu)
+        nu_rot = (
+            nu if nu_rotation_rad2 is None else check_positive("nu_rotation_rad2", nu_rotation_rad2)
+        )
+        nu_tr = (
+            nu
+            if nu_translation_mm2 is None
+            else check_positive("nu_translation_mm2", nu_translation_mm2)
+        )
+        self._nu = np.array([nu_rot] * 3 + [nu_tr] * 3)
+        self._alpha = check_positive("alpha", alpha)
+        self._beta = check_positive("beta", beta, allow_zero=True)
+        try:
+            self._kappa = float(kappa)
+        except (TypeError, ValueError):
+            raise ValueError(f"kappa must be a number, got {kappa!r}") from None
+        if not np.isfinite(self._kappa) or 6 + self._kappa <= 0:
+            raise ValueError(f"kappa must be finite and > -6 (state dimension 6), got {kappa!r}")
+        p_rot = check_positive("initial_rotation_var_rad2", initial_rotation_var_rad2)
+        p_tr = check_positive("initial_translation_var_mm2", initial_translation_var_mm2)
+        self._p_init = np.diag([p_rot] * 3 + [p_tr] * 3)
+        self._recentre_rad = check_recentre_deg(recentre_deg)
+        self._setup: TrackerSetup | None = None
+        self._kf: UnscentedKalmanFilter | None = None
+        self._r_ref = np.eye(3)
+        self._t_last_s: float | None = None
+        self._last_pose = Pose.identity()
+
+    # -- dynamics (override to swap the model) ---------------------------------
+
+    def _fx(self, x: NDArray[np.float64], dt_s: float) -> NDArray[np.float64]:
+        """Random-walk transition: the mean stays."""
+        return x
+
+    def _process_noise(self, dt_s: float) -> NDArray[np.float64]:
+        """``nu I`` per sample period, scaled by ``dt_s / period`` (a Wiener process)."""
+        assert self._setup is not None
+        return np.diag(self._nu * (dt_s / self._setup.period_s))
+
+    # -- contract ----------------------------------------------------------------
+
+    def reset(self, setup: TrackerSetup) -> None:
+        """Store the observation model; the prior is set at the first sample."""
+        self._setup = setup
+        self._b = setup.observation_matrix
+        self._sigma = setup.noise_sigma
+        points = MerweScaledSigmaPoints(6, alpha=self._alpha, beta=self._beta, kappa=self._kappa)
+        self._kf = UnscentedKalmanFilter(
+            dim_x=6, dim_z=self._b.shape[0], dt=setup.period_s, hx=None, fx=self._fx, points=points
+        )
+        self._kf.x = np.zeros(6)
+        self._kf.P = self._p_init.copy()
+        self._r_ref = np.eye(3)
+        self._t_last_s = None
+        self._last_pose = Pose.identity()
+
+    def update(self, sample: TrackerSample) -> None:
+        """Predict to the sample's time, then update on its finite rows.
+
+        A sample older than the newest one processed is ignored (the filter
+        does not smooth backwards); one at the same time is a second update.
+        """
+        kf = self._require_filter()
+        if self._t_last_s is None:
+            self._t_last_s = float(sample.t_s)
+            kf.compute_process_sigmas(0.0)
+        else:
+            dt_s = float(sample.t_s) - self._t_last_s
+            if dt_s < -_TIME_EPS_S:
+                return
+            if dt_s <= _TIME_EPS_S:
+                kf.compute_process_sigmas(0.0)
+            else:
+                self._advance(dt_s)
+                self._t_last_s = float(sample.t_s)
+        y = np.asarray(sample.y, dtype=np.float64)
+        ok = np.isfinite(y)
+        if not ok.any():
+            return
+        saved = (kf.x.copy(), kf.P.copy())
+        hx = partial(_observe, b_rot=self._b[ok, :9], b_trans=self._b[ok, 9:], r_ref=self._r_ref)
+        try:
+            kf.update(y[ok], R=np.diag(self._sigma[ok] ** 2), hx=hx)
+        except np.linalg.LinAlgError:
+            kf.x, kf.P = saved
+            return
+        if not (np.all(np.isfinite(kf.x)) and np.all(np.isfinite(kf.P))):
+            kf.x, kf.P = saved
+            return
+        kf.P = 0.5 * (kf.P + kf.P.T)
+        self._maybe_recentre()
+
+    def predict(self, t_s: float) -> Pose:
+        """Pose expected at ``t_s``: the filter's predict step over ``t_s - t_n``, on a copy.
+
+        Before the first sample this is the prior mean (the reference pose);
+        for ``t_s`` at or before the newest sample it is the current posterior.
+        """
+        kf = self._require_filter()
+        if self._t_last_s is None:
+            return Pose.identity()
+        x = kf.x.copy()
+        dt_s = float(t_s) - self._t_last_s
+        if dt_s > _TIME_EPS_S:
+            saved = (kf.x.copy(), kf.P.copy(), kf.x_prior.copy(), kf.P_prior.copy())
+            try:
+                self._advance(dt_s)
+                x = kf.x.copy()
+            except np.linalg.LinAlgError:
+                pass
+            finally:
+                kf.x, kf.P, kf.x_prior, kf.P_prior = saved
+        if np.all(np.isfinite(x)):
+            self._last_pose = Pose(rotation_from_local(x[:3], self._r_ref), x[3:])
+        return self._last_pose
+
+    # -- inspection ----------------------------------------------------------------
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """Posterior mean ``[w (rad); d (mm)]`` at the newest sample, in the current chart."""
+        return self._require_filter().x.copy()
+
+    @property
+    def covariance(self) -> NDArray[np.float64]:
+        """Posterior covariance (6, 6) of ``[w; d]`` (rad^2, mm^2)."""
+        return self._require_filter().P.copy()
+
+    @property
+    def reference_rotation(self) -> NDArray[np.float64]:
+        """``R_ref`` of the current chart, ``R = expm(S(w)) R_ref``."""
+        return self._r_ref.copy()
+
+    # -- internals -------------------------------------------------------------------
+
+    def _require_filter(self) -> UnscentedKalmanFilter:
+        if self._kf is None:
+            raise RuntimeError("reset(setup) must be called before update() or predict()")
+        return self._kf
+
+    def _advance(self, dt_s: float) -> None:
+        """The filter's own predict step over ``dt_s`` (mutates the filter)."""
+        kf = self._require_filter()
+        kf.Q = self._process_noise(dt_s)
+        kf.predict(dt=dt_s)
+        kf.P = 0.5 * (kf.P + kf.P.T)
+
+    def _maybe_recentre(self) -> None:
+        """Fold ``w`` into ``R_ref`` and transport the covariance when ``|w|`` is too large."""
+        kf = self._require_filter()
+        w = kf.x[:3].copy()
+        if np.linalg.norm(w) <= self._recentre_rad or not np.any(w):
+            return
+        t = recentre_transform(w, 6, (0,))
+        self._r_ref = rotation_from_local(w, self._r_ref)
+        kf.x = np.concatenate([np.zeros(3), kf.x[3:]])
+        p = t @ kf.P @ t.T
+        kf.P = 0.5 * (p + p.T)
