@@ -20,9 +20,11 @@ episode with ``onset_s: 0``, a ``sinusoid`` with a nonzero ``phase_deg`` or a
 start away from the reference pose.
 
 Only the in-plane part reaches the 2D image: the rotation about z
-(``theta = atan2(R[1, 0], R[0, 0])``) and ``tx, ty``. Rotations about x and y
-(a nod, a shake, for an axial slice) and ``tz`` are through-plane: the trackers
-see them and estimators estimate them, but the 2D image model ignores them.
+(``theta = atan2(R[1, 0], R[0, 0])``) and ``tx, ty``. For an axial slice of a
+supine head, x is left-right, y anterior-posterior and z head-foot: a nod
+(about x), a tilt towards a shoulder (about y) and ``tz`` are through-plane,
+which the trackers see and estimators estimate but the 2D image model ignores;
+a shake ("no", about z) is in-plane.
 """
 
 from __future__ import annotations
@@ -233,17 +235,16 @@ class NodMotion(_Episode):
 
 
 class ShakeMotion(_Episode):
-    """A head shake: raised-cosine rotation about ``axis``, by default y.
+    """A head shake ("no"): raised-cosine rotation about ``axis``, by default z.
 
-    For an axial slice, y is through-plane: the 2D image only sees the in-plane
-    parts (rotation about z and ``tx, ty``). Otherwise identical to
-    :class:`NodMotion`.
+    z is the head-foot axis, so for an axial slice a shake is in-plane and the
+    2D image sees it whole. Otherwise identical to :class:`NodMotion`.
     """
 
     type: Literal["shake"] = "shake"
     axis: Axis = Field(
-        default="y",
-        description="Rotation axis: 'x', 'y', 'z' or a 3-vector (normalised). Default 'y'.",
+        default="z",
+        description="Rotation axis: 'x', 'y', 'z' or a 3-vector (normalised). Default 'z'.",
     )
 
 
@@ -681,8 +682,8 @@ def volunteer_trace(
 
     Episodes start at ``first_onset_s`` and then after gaps of ``min_gap_s`` plus
     an exponential time of mean ``mean_gap_s``. Each is, at random, a nod
-    (about x, with the head's centre moving in y and z), a shake (about y), an
-    in-plane tilt (about z, with a small in-plane shift) lasting 1-4 s and
+    (about x, with the head's centre moving in y and z), a tilt (about y), an
+    in-plane shake (about z, with a small in-plane shift) lasting 1-4 s and
     sometimes held up to 2 s, or a resettle (a ``step`` with a 0.5-2 s ramp to
     a new resting pose, which stays). Peak angles are up to ``amplitude_deg``
     and peak translations up to ``translation_mm``.
@@ -702,7 +703,7 @@ def volunteer_trace(
     comps: list[MotionComponent] = []
     t = first_onset_s
     while t < duration_s:
-        kind = rng.choice(["nod", "shake", "tilt", "resettle"], p=[0.35, 0.25, 0.2, 0.2])
+        kind = rng.choice(["nod", "tilt", "shake", "resettle"], p=[0.35, 0.25, 0.2, 0.2])
         amp = float(rng.uniform(0.3, 1.0) * amplitude_deg * rng.choice([-1.0, 1.0]))
         shift = rng.uniform(-1.0, 1.0, size=3) * translation_mm
         length = float(rng.uniform(1.0, 4.0))
@@ -729,9 +730,10 @@ def volunteer_trace(
                     translation_mm=(0.0, shift[1], shift[2]),
                 )
             )
-        elif kind == "shake":
+        elif kind == "tilt":
             comps.append(
-                ShakeMotion(
+                NodMotion(
+                    axis="y",
                     onset_s=t,
                     duration_s=length,
                     hold_s=hold,
@@ -741,7 +743,7 @@ def volunteer_trace(
             )
         else:
             comps.append(
-                NodMotion(
+                ShakeMotion(
                     axis="z",
                     onset_s=t,
                     duration_s=length,

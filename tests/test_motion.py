@@ -80,8 +80,8 @@ def test_hold_and_default_axes():
         [{"type": "shake", "onset_s": 0.0, "duration_s": 2.0, "amplitude_deg": -3.0, "hold_s": 1.0}]
     )
     p = m.parameters([0.5, 1.0, 1.7, 2.0, 2.5, 3.0])
-    np.testing.assert_allclose(p[:, 4], [-1.5, -3, -3, -3, -1.5, 0], atol=1e-12)
-    np.testing.assert_allclose(p[:, [3, 5]], 0.0)
+    np.testing.assert_allclose(p[:, 5], [-1.5, -3, -3, -3, -1.5, 0], atol=1e-12)
+    np.testing.assert_allclose(p[:, [3, 4]], 0.0)
 
 
 def test_vector_axis_rotation_is_about_that_axis():
