@@ -183,6 +183,7 @@ class KalmanCvEstimator:
         self._kf: KalmanFilter | None = None
         self._r_ref = np.eye(3)
         self._t_last_s: float | None = None
+        self._last_pose = Pose.identity()
 
     def reset(self, setup: TrackerSetup) -> None:
         """Store the observation model; the prior is set at the first sample."""
@@ -195,6 +196,7 @@ class KalmanCvEstimator:
         self._kf = kf
         self._r_ref = np.eye(3)
         self._t_last_s = None
+        self._last_pose = Pose.identity()
 
     def update(self, sample: TrackerSample) -> None:
         """Predict to the sample's time, then update with its static fit if it has one."""
@@ -225,7 +227,9 @@ class KalmanCvEstimator:
             x, _ = kf_predict(
                 kf.x, kf.P, F=cv_transition(dt_s), Q=cv_process_noise(dt_s, self._psd)
             )
-        return Pose(rotation_from_local(x[:3], self._r_ref), x[3:6])
+        if np.all(np.isfinite(x[:6])):
+            self._last_pose = Pose(rotation_from_local(x[:3], self._r_ref), x[3:6])
+        return self._last_pose
 
     @property
     def state(self) -> NDArray[np.float64]:
@@ -257,7 +261,10 @@ class KalmanCvEstimator:
             return None
         r_fit = project_to_so3(x12[:9].reshape(3, 3, order="F"))
         w = Rotation.from_matrix(r_fit @ self._r_ref.T).as_rotvec()
-        cov = static_fit_pose_covariance(r_fit, self._b, self._sigma, ok)
+        try:
+            cov = static_fit_pose_covariance(r_fit, self._b, self._sigma, ok)
+        except np.linalg.LinAlgError:
+            return None
         jinv = np.eye(6)
         jinv[:3, :3] = so3_left_jacobian_inverse(w)
         z = np.concatenate([w, x12[9:]])
