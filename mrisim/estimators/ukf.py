@@ -157,11 +157,15 @@ class UkfEstimator:
     nu : float
         Random-walk variance per sample period, in rad^2 for the rotation
         vector and mm^2 for the translation (the paper's single ``nu``, swept
-        over 1e-10 .. 1). The default 1e-4 makes the translation filter's
-        steady-state gain about 0.2 for the default tracker (4 points,
-        0.1 mm), i.e. a time constant of about 5 samples (25 ms) and a
-        translation jitter about 3 times below the static fit's; it leaves
-        the rotation close to the static fit.
+        over 1e-10 .. 1). The default 1e-4 gives the translation a steady-state
+        gain of about 0.08 for the default tracker (4 points, 2 vectors,
+        0.1 mm; static-fit variance 0.0137 mm^2 per axis): a memory of about
+        12 samples (60 ms) and, on a still head, about a sixth of the static
+        fit's translation jitter. The rotation (static-fit variance about
+        1.4e-6 rad^2) is filtered far less (gain about 0.99 on its own; its
+        jitter is 0.6 to 1 times the static fit's): one ``nu`` cannot suit
+        both units, which is the paper's model; ``nu_rotation_rad2 = 1e-8``
+        smooths the rotation about as much as the translation.
     nu_rotation_rad2, nu_translation_mm2 : float, optional
         Separate random-walk variances per sample period that override ``nu``
         for the rotation vector (rad^2) or the translation (mm^2).
