@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 from skimage.metrics import structural_similarity
 
 __all__ = ["nrmse", "ssim", "pose_errors", "summary", "step_time_summary"]
@@ -61,8 +62,9 @@ def pose_errors(
         ``|d - d_hat|`` (mm).
     """
     rel = np.einsum("nji,njk->nik", rotation_hat, rotation_true)
-    cos = np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    rot_err_deg = np.degrees(np.arccos(cos))
+    # The rotation vector's norm, not arccos of the trace: arccos loses half the
+    # digits near zero, where the errors of interest are.
+    rot_err_deg = np.degrees(Rotation.from_matrix(rel).magnitude())
     trans_err_mm = np.linalg.norm(translation_true_mm - translation_hat_mm, axis=1)
     return rot_err_deg, trans_err_mm
 

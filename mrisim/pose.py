@@ -48,8 +48,7 @@ def project_to_so3(matrix: ArrayLike) -> NDArray[np.float64]:
 def rotation_angle_deg(r_a: ArrayLike, r_b: ArrayLike) -> float:
     """Angle of the relative rotation ``r_a^T r_b`` in degrees, in [0, 180]."""
     rel = np.asarray(r_a, dtype=np.float64).T @ np.asarray(r_b, dtype=np.float64)
-    cos = np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0)
-    return float(np.degrees(np.arccos(cos)))
+    return float(np.degrees(Rotation.from_matrix(rel).magnitude()))
 
 
 def in_plane_angle_rad(rotation: ArrayLike) -> float:
