@@ -621,13 +621,13 @@ class _RectangleSpec(_ShapeSpec):
         return Rectangle(**self.model_dump(exclude={"type"}))
 
 
-def _segments_cross(p1, p2, p3, p4) -> bool:  # noqa: ANN001 - small private helper
+def _segments_cross(p1: NDArray, p2: NDArray, p3: NDArray, p4: NDArray) -> bool:
     """Whether closed segments p1p2 and p3p4 intersect (orientation test)."""
 
-    def orient(a, b, c) -> float:  # noqa: ANN001
+    def orient(a: NDArray, b: NDArray, c: NDArray) -> float:
         return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 
-    def on_seg(a, b, c) -> bool:  # noqa: ANN001
+    def on_seg(a: NDArray, b: NDArray, c: NDArray) -> bool:
         return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(
             a[1], b[1]
         )
