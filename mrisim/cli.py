@@ -1,0 +1,125 @@
+"""The ``mrisim`` command line: ``run``, ``validate``, ``list``.
+
+Bad input (a malformed scenario, an unknown estimator, a missing file, an
+impossible value) prints one line to stderr and exits with status 2, leaving
+no output folder behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from mrisim import __version__
+from mrisim.errors import MrisimInputError
+
+__all__ = ["main", "write_run"]
+
+EXIT_BAD_INPUT = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mrisim", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"mrisim {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="simulate a scenario and write its results")
+    run.add_argument("scenario", type=Path, help="scenario YAML file")
+    run.add_argument("--out", type=Path, help="output folder (default results/NAME)")
+    run.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    val = sub.add_parser("validate", help="check a scenario file and exit")
+    val.add_argument("scenario", type=Path)
+    sub.add_parser("list", help="list the estimators and phantoms")
+    return p
+
+
+def write_run(run, out_dir: Path) -> None:  # noqa: ANN001 - RunResult, imported lazily
+    """Write ``results.h5``, ``metrics.json``, ``comparison.png`` and ``poses.png``.
+
+    Atomic: the folder appears complete or not at all.
+    """
+    from mrisim.figures import comparison_figure, pose_figure
+    from mrisim.io import atomic_output_dir, write_json, write_results_h5
+
+    prep = run.prepared
+    panels = {k: (v.image, v.nrmse) for k, v in run.estimators.items() if k != "oracle"}
+    with atomic_output_dir(out_dir) as tmp:
+        write_results_h5(tmp / "results.h5", run)
+        write_json(tmp / "metrics.json", run.metrics())
+        comparison_figure(
+            tmp / "comparison.png",
+            run.gold_image,
+            panels,
+            fov_mm=prep.scenario.image.fov_mm,
+            inset_mm=prep.phantom.regions.get("resolution_insert"),
+            title=prep.scenario.name,
+        )
+        estimates = {
+            k: (v.acquisition.rotation_hat, v.acquisition.translation_hat_mm)
+            for k, v in run.estimators.items()
+        }
+        pose_figure(
+            tmp / "poses.png",
+            prep.spoke_times_s,
+            prep.true_rotations,
+            prep.true_translations_mm,
+            estimates,
+            title=prep.scenario.name,
+        )
+
+
+def _print_table(metrics: dict) -> None:
+    print(f"{'estimator':<16}{'NRMSE':>8}{'SSIM':>8}{'rot deg':>10}{'trans mm':>10}{'step ms':>10}")
+    for name, m in metrics["estimators"].items():
+        print(
+            f"{name:<16}{m['nrmse']:>8.4f}{m['ssim']:>8.4f}{m['rot_err_deg']['mean']:>10.4f}"
+            f"{m['trans_err_mm']['mean']:>10.4f}{m['step_ms']['median']:>10.3f}"
+        )
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from mrisim.scenario import load_scenario
+    from mrisim.simulation import run_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = args.out if args.out is not None else Path("results") / scenario.name
+    run = run_scenario(scenario, progress=not args.no_progress)
+    write_run(run, out)
+    _print_table(run.metrics())
+    print(f"wrote {out}/results.h5, metrics.json, comparison.png, poses.png")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from mrisim.scenario import load_scenario
+    from mrisim.simulation import check_scenario
+
+    scenario = load_scenario(args.scenario)
+    check_scenario(scenario)
+    print(f"{args.scenario}: ok ({scenario.name}, {len(scenario.estimators)} estimators)")
+    return 0
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from mrisim.estimators import registered_names
+    from mrisim.phantom import list_phantoms
+
+    print("estimators: " + ", ".join(registered_names()))
+    print("phantoms:   " + ", ".join(list_phantoms()))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mrisim`` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    commands = {"run": _cmd_run, "validate": _cmd_validate, "list": _cmd_list}
+    try:
+        return commands[args.command](args)
+    except MrisimInputError as exc:
+        print(f"mrisim: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Comparison images and pose plots.
+
+matplotlib is used with the non-interactive Agg backend so that figures can
+be made on machines without a display.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from mrisim.grid import pixel_centres_mm, pixel_size_mm  # noqa: E402
+from mrisim.pose import in_plane_angle_rad  # noqa: E402
+
+__all__ = ["comparison_figure", "pose_figure"]
+
+
+def _extent_mm(n: int, fov_mm: float) -> tuple[float, float, float, float]:
+    """imshow extent (left, right, bottom, top) of the grid.py pixel convention."""
+    x_mm, y_mm = pixel_centres_mm(n, fov_mm)
+    half = pixel_size_mm(n, fov_mm) / 2
+    return (x_mm[0] - half, x_mm[-1] + half, y_mm[-1] - half, y_mm[0] + half)
+
+
+def comparison_figure(
+    path: str | Path,
+    gold: NDArray,
+    panels: Mapping[str, tuple[NDArray, float]],
+    *,
+    fov_mm: float,
+    inset_mm: tuple[float, float, float, float] | None = None,
+    title: str | None = None,
+    gold_label: str = "gold standard",
+) -> None:
+    """Gold standard and one panel per estimator, each with NRMSE and a zoomed inset.
+
+    Parameters
+    ----------
+    path : path-like
+        PNG to write.
+    gold : ndarray, shape (N, N)
+        Gold-standard reconstruction (magnitude shown).
+    panels : mapping of str to (image, nrmse)
+        One panel per estimator, in order.
+    fov_mm : float
+        Field of view, for the axes in mm.
+    inset_mm : (xmin, xmax, ymin, ymax), optional
+        Region shown zoomed below each panel (the resolution hole arrays).
+    title : str, optional
+        Figure title.
+    gold_label : str
+        Caption of the gold-standard panel.
+    """
+    items = [(gold_label, gold, None), *[(k, im, e) for k, (im, e) in panels.items()]]
+    n_cols = len(items)
+    n_rows = 2 if inset_mm is not None else 1
+    fig, axes = plt.subplots(
+        n_rows, n_cols, figsize=(3.2 * n_cols, 3.3 * n_rows), squeeze=False, layout="constrained"
+    )
+    vmax = float(np.percentile(np.abs(gold), 99.5)) or 1.0
+    extent = _extent_mm(gold.shape[0], fov_mm)
+    for col, (label, image, err) in enumerate(items):
+        mag = np.abs(image)
+        caption = label if err is None else f"{label}\nNRMSE {err:.3f}"
+        ax = axes[0, col]
+        ax.imshow(mag, cmap="gray", vmin=0, vmax=vmax, extent=extent, interpolation="nearest")
+        ax.set_title(caption, fontsize=10)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if inset_mm is not None:
+            x0, x1, y0, y1 = inset_mm
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="tab:orange", lw=1))
+            zoom = axes[1, col]
+            zoom.imshow(mag, cmap="gray", vmin=0, vmax=vmax, extent=extent, interpolation="nearest")
+            zoom.set_xlim(x0, x1)
+            zoom.set_ylim(y0, y1)
+            zoom.set_xticks([])
+            zoom.set_yticks([])
+            zoom.set_title("resolution insert", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def pose_figure(
+    path: str | Path,
+    t_s: NDArray[np.float64],
+    true_rotations: NDArray[np.float64],
+    true_translations_mm: NDArray[np.float64],
+    estimates: Mapping[str, tuple[NDArray[np.float64], NDArray[np.float64]]],
+    *,
+    title: str | None = None,
+    skip: Sequence[str] = ("oracle", "none"),
+) -> None:
+    """True versus estimated in-plane pose per spoke.
+
+    Three rows: in-plane angle (deg), x and y translation (mm); the truth in
+    black, one line per estimator (those in ``skip`` left out).
+    """
+    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True, layout="constrained")
+
+    def rows(rot: NDArray, d: NDArray) -> list[NDArray]:
+        angle = np.degrees([in_plane_angle_rad(r) for r in rot])
+        return [angle, d[:, 0], d[:, 1]]
+
+    truth = rows(true_rotations, true_translations_mm)
+    labels = ["in-plane rotation (deg)", "x translation (mm)", "y translation (mm)"]
+    for ax, values, label in zip(axes, truth, labels, strict=True):
+        ax.plot(t_s, values, color="black", lw=2, label="truth")
+        ax.set_ylabel(label)
+    for name, (rot, d) in estimates.items():
+        if name in skip:
+            continue
+        for ax, values in zip(axes, rows(rot, d), strict=True):
+            ax.plot(t_s, values, lw=0.8, label=name)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

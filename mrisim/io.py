@@ -1,0 +1,118 @@
+"""Results on disk: ``results.h5``, ``metrics.json``, written atomically.
+
+Layout of ``results.h5`` (lengths in mm, times in s, k in cycles/mm):
+
+- attrs: ``mrisim_version``, ``scenario_name``, ``seed``, ``scenario_yaml``
+  (the resolved scenario, every default filled in)
+- ``trajectory/``: ``kx``, ``ky`` (n_spokes, n_readout), ``angles_rad``,
+  ``spoke_times_s``
+- ``truth/``: ``rotation`` (n_spokes, 3, 3), ``translation_mm`` (n_spokes, 3)
+- ``tracker/``: ``t_s``, ``arrival_s``, ``y`` (n_samples, 3N+3M; NaN = missing),
+  ``reference_points_mm`` (3, N), ``reference_vectors`` (3, M), ``observation_matrix``
+- ``gold/``: ``kspace``, ``image`` (complex, img[y, x])
+- ``estimators/NAME/``: ``kspace``, ``image``, ``rotation``, ``translation_mm``,
+  ``step_ms``, ``rot_err_deg``, ``trans_err_mm``; attrs ``nrmse``, ``ssim``
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from mrisim.simulation import RunResult
+
+__all__ = ["atomic_output_dir", "write_results_h5", "write_json", "read_results_h5"]
+
+
+@contextlib.contextmanager
+def atomic_output_dir(out_dir: str | Path) -> Iterator[Path]:
+    """Yield a temporary folder that replaces ``out_dir`` only on success.
+
+    The folder is made beside ``out_dir`` (same file system, so the final
+    rename is atomic). If the body raises, the temporary folder is removed and
+    ``out_dir`` is left as it was (absent, or the previous results).
+    """
+    out = Path(out_dir).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = None
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
+        out.rename(old)
+    tmp.rename(out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write ``data`` as indented JSON."""
+    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+
+
+def write_results_h5(path: str | Path, run: RunResult) -> None:
+    """Write everything a run produced, in the layout of this module's docstring."""
+    prep = run.prepared
+    with h5py.File(path, "w") as f:
+        f.attrs["mrisim_version"] = run.version
+        f.attrs["scenario_name"] = prep.scenario.name
+        f.attrs["seed"] = prep.scenario.seed
+        f.attrs["scenario_yaml"] = prep.scenario.resolved_yaml()
+        g = f.create_group("trajectory")
+        g["kx"], g["ky"] = prep.kx, prep.ky
+        g["angles_rad"] = prep.trajectory.angles_rad
+        g["spoke_times_s"] = prep.spoke_times_s
+        g = f.create_group("truth")
+        g["rotation"] = prep.true_rotations
+        g["translation_mm"] = prep.true_translations_mm
+        g = f.create_group("tracker")
+        g["t_s"] = np.array([s.t_s for s in prep.samples])
+        g["arrival_s"] = np.array([s.arrival_s for s in prep.samples])
+        g["y"] = np.array([s.y for s in prep.samples])
+        g["reference_points_mm"] = prep.setup.points_mm
+        g["reference_vectors"] = prep.setup.vectors
+        g["observation_matrix"] = prep.setup.observation_matrix
+        g.attrs["sigma_points_mm"] = prep.setup.sigma_points_mm
+        g.attrs["sigma_vectors"] = prep.setup.sigma_vectors
+        g.attrs["period_s"] = prep.setup.period_s
+        g.attrs["latency_s"] = prep.setup.latency_s
+        g = f.create_group("gold")
+        g["kspace"] = run.gold_kspace
+        g["image"] = run.gold_image
+        est_group = f.create_group("estimators")
+        for label, res in run.estimators.items():
+            g = est_group.create_group(label)
+            g["kspace"] = res.acquisition.kspace
+            g["image"] = res.image
+            g["rotation"] = res.acquisition.rotation_hat
+            g["translation_mm"] = res.acquisition.translation_hat_mm
+            g["step_ms"] = res.acquisition.step_ms
+            g["rot_err_deg"] = res.rot_err_deg
+            g["trans_err_mm"] = res.trans_err_mm
+            g.attrs["nrmse"] = res.nrmse
+            g.attrs["ssim"] = res.ssim
+
+
+def read_results_h5(path: str | Path) -> dict[str, Any]:
+    """Read a ``results.h5`` back into nested dicts of arrays (attrs under ``"attrs"``)."""
+
+    def visit(group: h5py.Group) -> dict[str, Any]:
+        out: dict[str, Any] = {"attrs": dict(group.attrs)}
+        for key, item in group.items():
+            out[key] = visit(item) if isinstance(item, h5py.Group) else item[()]
+        return out
+
+    with h5py.File(path, "r") as f:
+        return visit(f)

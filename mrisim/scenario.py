@@ -1,0 +1,234 @@
+"""Scenario files: validated configuration, the one source of truth of a run.
+
+A scenario is a YAML mapping validated by the pydantic models below; unknown
+keys are rejected. :func:`load_scenario` turns any problem into a
+:class:`~mrisim.errors.MrisimInputError` whose one-line message names the
+file, the field and what is allowed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mrisim.errors import MrisimInputError
+from mrisim.motion import MotionComponent
+from mrisim.tracking import TrackerConfig, default_points_mm, default_vectors
+
+__all__ = [
+    "Scenario",
+    "ImageConfig",
+    "AcquisitionConfig",
+    "ReconConfig",
+    "TrackerSpec",
+    "EstimatorSpec",
+    "load_scenario",
+    "parse_scenario",
+    "format_validation_error",
+]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ImageConfig(_Strict):
+    """Image matrix and field of view."""
+
+    n: int = Field(256, ge=8, le=4096, description="matrix size N (N x N pixels), even")
+    fov_mm: float = Field(250.0, gt=0, description="square field of view (mm)")
+
+    @field_validator("n")
+    @classmethod
+    def _even(cls, n: int) -> int:
+        if n % 2:
+            raise ValueError("must be even")
+        return n
+
+
+class AcquisitionConfig(_Strict):
+    """Radial sampling and timing."""
+
+    n_spokes: int = Field(402, ge=1, description="number of spokes")
+    tr_ms: float = Field(5.0, gt=0, description="time between spokes (ms)")
+    ordering: Literal["sequential", "golden", "tiny_golden"] = "golden"
+    tiny_golden_n: int = Field(5, ge=2, description="N of the tiny golden angle 180/(phi+N-1) deg")
+    oversampling: int = Field(2, ge=1, le=8, description="readout oversampling factor")
+
+
+class ReconConfig(_Strict):
+    """Reconstruction: one operator for the gold standard and every estimator."""
+
+    method: Literal["adjoint", "cg"] = "adjoint"
+    density: Literal["ramp", "pipe_menon"] = "ramp"
+    cg_iterations: int = Field(10, ge=1, le=500)
+
+
+class TrackerSpec(_Strict):
+    """Tracker geometry, noise and timing as a scenario states them."""
+
+    points_mm: list[tuple[float, float, float]] | None = Field(
+        None, description="marker points [x, y, z] (mm) at the reference pose; default 4 points"
+    )
+    vectors: list[tuple[float, float, float]] | None = Field(
+        None, description="orientation-vector directions [x, y, z]; default the x and z axes"
+    )
+    vector_length: float = Field(1.0, gt=0, description="length the vectors are scaled to")
+    sigma_mm: float = Field(0.1, ge=0, description="noise sigma of each point coordinate (mm)")
+    sigma_vectors: float | None = Field(
+        None, ge=0, description="noise sigma of each vector coordinate; default sigma_mm"
+    )
+    period_ms: float | None = Field(None, gt=0, description="sample period (ms); default one TR")
+    latency_ms: float | None = Field(None, ge=0, description="delivery delay (ms); default one TR")
+    dropout_probability: float = Field(0.0, ge=0, lt=1, description="chance an entry is NaN")
+    reference: Literal["first_measurement", "geometry"] = "first_measurement"
+
+    @field_validator("vectors")
+    @classmethod
+    def _nonzero(cls, v: list | None) -> list | None:
+        if v is not None and any(np.linalg.norm(x) == 0 for x in v):
+            raise ValueError("orientation vectors must be non-zero")
+        return v
+
+    def to_config(self, tr_ms: float) -> TrackerConfig:
+        """The :class:`TrackerConfig` for a sequence with this TR."""
+        points = default_points_mm() if self.points_mm is None else np.array(self.points_mm).T
+        if self.vectors is None:
+            vecs = default_vectors()
+        else:
+            vecs = np.array(self.vectors, dtype=np.float64).T.reshape(3, -1)
+        if vecs.size:
+            vecs = vecs / np.linalg.norm(vecs, axis=0) * self.vector_length
+        return TrackerConfig(
+            points_mm=points.reshape(3, -1),
+            vectors=vecs.reshape(3, -1),
+            sigma_points_mm=self.sigma_mm,
+            sigma_vectors=self.sigma_mm if self.sigma_vectors is None else self.sigma_vectors,
+            period_s=(tr_ms if self.period_ms is None else self.period_ms) / 1e3,
+            latency_s=(tr_ms if self.latency_ms is None else self.latency_ms) / 1e3,
+            dropout_probability=self.dropout_probability,
+            reference=self.reference,
+        )
+
+
+class EstimatorSpec(_Strict):
+    """One estimator of a run: a registered kind (or module:Class) and its keywords."""
+
+    kind: str = Field(description="registered name or 'package.module:Class'")
+    name: str | None = Field(
+        None,
+        pattern=r"^[A-Za-z0-9_.+-]+$",
+        description="label in the results (letters, digits, _ . + -); default the kind",
+    )
+    params: dict[str, Any] = Field(default_factory=dict, description="constructor keywords")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_string(cls, data: Any) -> Any:
+        return {"kind": data} if isinstance(data, str) else data
+
+    @property
+    def label(self) -> str:
+        """The name used in results: ``name``, else the kind (its class for module:Class)."""
+        return self.name or self.kind.rsplit(":", 1)[-1]
+
+
+class Scenario(_Strict):
+    """A complete simulation: phantom, sampling, motion, tracker and estimators."""
+
+    name: str = Field("scenario", min_length=1, description="label of the run")
+    seed: int = Field(0, ge=0, description="seed of the run's numpy Generator")
+    phantom: str = Field("acr_slice1", description="phantom name or YAML path")
+    image: ImageConfig = ImageConfig()
+    acquisition: AcquisitionConfig = AcquisitionConfig()
+    recon: ReconConfig = ReconConfig()
+    motion: list[MotionComponent] = Field(default_factory=list)
+    tracker: TrackerSpec = TrackerSpec()
+    estimators: list[EstimatorSpec] = Field(min_length=1)
+    base_dir: Path | None = Field(None, exclude=True, description="folder of the scenario file")
+    source: str | None = Field(None, exclude=True, description="scenario file, for messages")
+
+    @field_validator("estimators")
+    @classmethod
+    def _unique(cls, specs: list[EstimatorSpec]) -> list[EstimatorSpec]:
+        labels = [s.label for s in specs]
+        dupes = sorted({x for x in labels if labels.count(x) > 1})
+        if dupes:
+            raise ValueError(f"estimator names must be unique; repeated: {', '.join(dupes)}")
+        return specs
+
+    @property
+    def duration_s(self) -> float:
+        """Time of the last spoke (s); spoke s is acquired at s * TR."""
+        return (self.acquisition.n_spokes - 1) * self.acquisition.tr_ms / 1e3
+
+    def resolved_yaml(self) -> str:
+        """The scenario with every default filled in, as YAML."""
+        return yaml.safe_dump(self.model_dump(mode="json"), sort_keys=False)
+
+
+def format_validation_error(exc: ValidationError, source: str) -> str:
+    """One line: ``source: field.path: message`` for each error, joined by '; '."""
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(p) if not isinstance(p, int) else f"[{p}]" for p in err["loc"])
+        loc = loc.replace(".[", "[")
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        parts.append(f"{loc or '(top level)'}: {msg}")
+    return f"{source}: " + "; ".join(parts)
+
+
+def parse_scenario(
+    data: Any, *, source: str = "<scenario>", base_dir: Path | None = None
+) -> Scenario:
+    """Validate a scenario mapping.
+
+    Raises
+    ------
+    MrisimInputError
+        One line naming ``source``, the field and what is allowed.
+    """
+    if not isinstance(data, dict):
+        raise MrisimInputError(f"{source}: a scenario must be a YAML mapping of keys to values")
+    internal = sorted({"base_dir", "source"} & set(data))
+    if internal:
+        raise MrisimInputError(f"{source}: {internal[0]}: unknown key")
+    try:
+        scenario = Scenario.model_validate({**data, "base_dir": base_dir, "source": source})
+    except ValidationError as exc:
+        raise MrisimInputError(format_validation_error(exc, source)) from None
+    _check_estimators(scenario, source)
+    return scenario
+
+
+def _check_estimators(scenario: Scenario, source: str) -> None:
+    from mrisim.estimators import resolve_estimator
+
+    for i, spec in enumerate(scenario.estimators):
+        resolve_estimator(spec.kind, where=f"{source}: estimators[{i}].kind")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file.
+
+    Raises
+    ------
+    MrisimInputError
+        If the file is missing, is not YAML, or fails validation.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MrisimInputError(f"{path}: scenario file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise MrisimInputError(f"{path}: not valid YAML{where}") from None
+    return parse_scenario(data, source=str(path), base_dir=path.resolve().parent)

@@ -1,0 +1,230 @@
+"""One scenario, end to end: truth, tracking, every estimator's acquisition,
+reconstruction and scores.
+
+The gold standard is the acquisition with zero residual motion (the oracle's):
+every spoke at its nominal coordinates. Every estimator's k-space goes through
+the same :class:`~mrisim.recon.Reconstructor`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mrisim import __version__
+from mrisim.acquisition import AcquisitionResult, acquire
+from mrisim.errors import MrisimInputError
+from mrisim.estimators import Estimator, build_estimator
+from mrisim.metrics import nrmse, pose_errors, ssim, step_time_summary, summary
+from mrisim.motion import Motion, build_motion
+from mrisim.phantom import Phantom, load_phantom
+from mrisim.recon import Reconstructor
+from mrisim.scenario import Scenario
+from mrisim.tracking import TrackerSample, TrackerSetup, simulate_tracking
+from mrisim.trajectory import RadialTrajectory
+
+__all__ = [
+    "EstimatorResult",
+    "RunResult",
+    "Prepared",
+    "prepare",
+    "build_estimators",
+    "check_scenario",
+    "run_scenario",
+]
+
+
+@dataclass(frozen=True)
+class EstimatorResult:
+    """An estimator's acquisition, image and scores."""
+
+    acquisition: AcquisitionResult
+    image: NDArray[np.complex128]
+    nrmse: float
+    ssim: float
+    rot_err_deg: NDArray[np.float64]
+    trans_err_mm: NDArray[np.float64]
+
+    def metrics(self) -> dict:
+        """The ``metrics.json`` entry of this estimator."""
+        return {
+            "nrmse": self.nrmse,
+            "ssim": self.ssim,
+            "rot_err_deg": summary(self.rot_err_deg),
+            "trans_err_mm": summary(self.trans_err_mm),
+            "step_ms": step_time_summary(self.acquisition.step_ms),
+        }
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Everything a run needs before the first estimator: the shared inputs."""
+
+    scenario: Scenario
+    phantom: Phantom
+    trajectory: RadialTrajectory
+    kx: NDArray[np.float64]
+    ky: NDArray[np.float64]
+    spoke_times_s: NDArray[np.float64]
+    motion: Motion
+    true_rotations: NDArray[np.float64]
+    true_translations_mm: NDArray[np.float64]
+    setup: TrackerSetup
+    samples: list[TrackerSample]
+    reconstructor: Reconstructor
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A finished run."""
+
+    prepared: Prepared
+    gold_kspace: NDArray[np.complex128]
+    gold_image: NDArray[np.complex128]
+    estimators: dict[str, EstimatorResult] = field(default_factory=dict)
+    version: str = __version__
+
+    def metrics(self) -> dict:
+        """The content of ``metrics.json``."""
+        sc = self.prepared.scenario
+        return {
+            "scenario": sc.name,
+            "seed": sc.seed,
+            "estimators": {k: v.metrics() for k, v in self.estimators.items()},
+        }
+
+
+def prepare(scenario: Scenario) -> Prepared:
+    """Build the phantom, trajectory, truth, tracker samples and reconstructor.
+
+    The run's :class:`numpy.random.Generator` is seeded from ``scenario.seed``;
+    the motion draws from it first, then the tracker, so the same seed gives the
+    same numbers.
+    """
+    rng = np.random.default_rng(scenario.seed)
+    acq = scenario.acquisition
+    phantom = _load_phantom(scenario)
+    traj = RadialTrajectory(
+        n_spokes=acq.n_spokes,
+        n=scenario.image.n,
+        fov_mm=scenario.image.fov_mm,
+        oversampling=acq.oversampling,
+        ordering=acq.ordering,
+        tiny_golden_n=acq.tiny_golden_n,
+    )
+    kx, ky = traj.kspace_nominal()
+    spoke_times_s = np.arange(acq.n_spokes) * acq.tr_ms / 1e3
+    motion = _build_motion(scenario, rng)
+    rot, d = motion.rotations_translations(spoke_times_s)
+    setup, samples = simulate_tracking(
+        motion, scenario.tracker.to_config(acq.tr_ms), scenario.duration_s, rng
+    )
+    recon = Reconstructor(
+        kx,
+        ky,
+        n=scenario.image.n,
+        fov_mm=scenario.image.fov_mm,
+        method=scenario.recon.method,
+        density=scenario.recon.density,
+        cg_iterations=scenario.recon.cg_iterations,
+    )
+    return Prepared(
+        scenario, phantom, traj, kx, ky, spoke_times_s, motion, rot, d, setup, samples, recon
+    )
+
+
+def _load_phantom(scenario: Scenario) -> Phantom:
+    """The scenario's phantom; errors name the scenario file and its ``phantom`` key."""
+    try:
+        return load_phantom(_phantom_ref(scenario))
+    except MrisimInputError as exc:
+        raise MrisimInputError(f"{scenario.source or '<scenario>'}: phantom: {exc}") from None
+
+
+def _phantom_ref(scenario: Scenario) -> str:
+    """A phantom path relative to the scenario file, or a bare name."""
+    ref = scenario.phantom
+    if scenario.base_dir is not None and (ref.endswith((".yaml", ".yml")) or "/" in ref):
+        candidate = scenario.base_dir / ref
+        if candidate.exists():
+            return str(candidate)
+    return ref
+
+
+def build_estimators(scenario: Scenario, truth: Motion) -> dict[str, Estimator]:
+    """Instantiate every estimator of the scenario, in order, keyed by label.
+
+    Raises
+    ------
+    MrisimInputError
+        For an unknown estimator or bad constructor keywords, naming the field.
+    """
+    source = scenario.source or "<scenario>"
+    return {
+        spec.label: build_estimator(
+            spec.kind, spec.params, truth=truth, where=f"{source}: estimators[{i}]"
+        )
+        for i, spec in enumerate(scenario.estimators)
+    }
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Everything ``run`` would reject, without simulating: phantom, motion, estimators.
+
+    Raises
+    ------
+    MrisimInputError
+        Naming the file and field at fault.
+    """
+    _load_phantom(scenario)
+    motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
+    build_estimators(scenario, motion)
+
+
+def _build_motion(scenario: Scenario, rng: np.random.Generator) -> Motion:
+    source = scenario.source or "<scenario>"
+    return build_motion(
+        scenario.motion,
+        duration_s=max(scenario.duration_s, scenario.acquisition.tr_ms / 1e3),
+        rng=rng,
+        base_dir=scenario.base_dir,
+        where=f"{source}: motion",
+    )
+
+
+def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
+    """Simulate every estimator of a scenario and score it against the gold standard."""
+    prep = prepare(scenario)
+    estimators = build_estimators(scenario, prep.motion)
+    gold_kspace = prep.phantom.kspace(prep.kx, prep.ky)
+    gold_image = prep.reconstructor.reconstruct(gold_kspace)
+    results: dict[str, EstimatorResult] = {}
+    for label, est in estimators.items():
+        acq = acquire(
+            prep.phantom,
+            prep.kx,
+            prep.ky,
+            prep.spoke_times_s,
+            prep.true_rotations,
+            prep.true_translations_mm,
+            est,
+            prep.setup,
+            prep.samples,
+            label=label,
+            progress=progress,
+        )
+        image = prep.reconstructor.reconstruct(acq.kspace)
+        rot_err, trans_err = pose_errors(
+            acq.rotation_hat, acq.translation_hat_mm, prep.true_rotations, prep.true_translations_mm
+        )
+        results[label] = EstimatorResult(
+            acquisition=acq,
+            image=image,
+            nrmse=nrmse(image, gold_image),
+            ssim=ssim(image, gold_image),
+            rot_err_deg=rot_err,
+            trans_err_mm=trans_err,
+        )
+    return RunResult(prep, gold_kspace, gold_image, results)
