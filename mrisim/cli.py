@@ -1,4 +1,4 @@
-"""The ``mrisim`` command line: ``run``, ``validate``, ``list``.
+"""The ``mrisim`` command line: ``run``, ``validate``, ``list``, ``sweep``.
 
 Bad input (a malformed scenario, an unknown estimator, a missing file, an
 impossible value) prints one line to stderr and exits with status 2, leaving
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -31,6 +32,11 @@ def _parser() -> argparse.ArgumentParser:
     val = sub.add_parser("validate", help="check a scenario file and exit")
     val.add_argument("scenario", type=Path)
     sub.add_parser("list", help="list the estimators and phantoms")
+    sw = sub.add_parser("sweep", help="run a grid of scenario overrides into one table")
+    sw.add_argument("sweep", type=Path, help="sweep YAML file")
+    sw.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
+    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p
 
 
@@ -110,10 +116,31 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from mrisim.sweep import load_sweep, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise MrisimInputError(f"--workers: must be at least 1, got {args.workers}")
+    spec = load_sweep(args.sweep)
+    start = time.perf_counter()
+    path, n_run, n_skipped = run_sweep(
+        spec, scheduler=args.scheduler, workers=args.workers, progress=not args.no_progress
+    )
+    wall_s = time.perf_counter() - start
+    rate = f", {n_run / wall_s:.2f} points/s" if n_run else ""
+    print(f"{path}: {n_run} points run, {n_skipped} already done ({wall_s:.1f} s{rate})")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mrisim`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
-    commands = {"run": _cmd_run, "validate": _cmd_validate, "list": _cmd_list}
+    commands = {
+        "run": _cmd_run,
+        "validate": _cmd_validate,
+        "list": _cmd_list,
+        "sweep": _cmd_sweep,
+    }
     try:
         return commands[args.command](args)
     except MrisimInputError as exc:

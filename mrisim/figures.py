@@ -61,9 +61,17 @@ def comparison_figure(
     """
     items = [(gold_label, gold, None), *[(k, im, e) for k, (im, e) in panels.items()]]
     n_cols = len(items)
-    n_rows = 2 if inset_mm is not None else 1
+    heights = [1.0]
+    if inset_mm is not None:
+        x0, x1, y0, y1 = inset_mm
+        heights.append((y1 - y0) / (x1 - x0))
     fig, axes = plt.subplots(
-        n_rows, n_cols, figsize=(3.2 * n_cols, 3.3 * n_rows), squeeze=False, layout="constrained"
+        len(heights),
+        n_cols,
+        figsize=(3.2 * n_cols, 3.2 * sum(heights) + 0.9),
+        squeeze=False,
+        layout="constrained",
+        gridspec_kw={"height_ratios": heights},
     )
     vmax = float(np.percentile(np.abs(gold), 99.5)) or 1.0
     extent = _extent_mm(gold.shape[0], fov_mm)

@@ -1,0 +1,285 @@
+"""Parameter sweeps: a grid of scenario overrides, run in parallel, one table.
+
+A sweep file is YAML::
+
+    name: paper_fig2_seeds
+    scenario: paper_fig2.yaml          # base scenario, relative to this file
+    output: ../results/paper_fig2/seeds.csv   # relative to this file
+    grid:                              # every combination is one point
+      seed: {range: [0, 20]}           # a list, or {range: [start, stop(, step)]}
+      tracker.sigma_mm: [0.05, 0.1]
+      estimators.hankel.params.window: [10, 30]
+
+A key is a dotted path into the scenario; ``estimators.LABEL`` picks the
+estimator with that label. Each point is validated before any is run, so a bad
+grid fails at once with one line. Points run in local worker processes by
+default, or on a running dask.distributed cluster (``scheduler=ADDRESS``).
+Rows are appended to the CSV as points finish (one row per point and
+estimator, keyed by the parameters), so a rerun skips the points already done.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from itertools import product
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from tqdm import tqdm
+
+from mrisim.errors import MrisimInputError
+from mrisim.scenario import format_validation_error, parse_scenario
+
+__all__ = [
+    "SweepSpec",
+    "load_sweep",
+    "grid_points",
+    "apply_override",
+    "run_sweep",
+    "METRIC_COLUMNS",
+]
+
+METRIC_COLUMNS = (
+    "estimator",
+    "nrmse",
+    "ssim",
+    "rot_err_mean_deg",
+    "rot_err_max_deg",
+    "trans_err_mean_mm",
+    "trans_err_max_mm",
+    "step_median_ms",
+    "step_p95_ms",
+)
+
+
+class SweepSpec(BaseModel):
+    """A validated sweep file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field("sweep", min_length=1)
+    scenario: str = Field(description="base scenario YAML, relative to the sweep file")
+    output: str | None = Field(None, description="CSV table; default results/NAME/sweep.csv")
+    grid: dict[str, list[Any]] = Field(min_length=1, description="dotted key -> values")
+    base_dir: Path | None = Field(None, exclude=True)
+
+    @field_validator("grid", mode="before")
+    @classmethod
+    def _expand_ranges(cls, grid: Any) -> Any:
+        if not isinstance(grid, dict):
+            return grid
+        out = {}
+        for key, values in grid.items():
+            if isinstance(values, dict) and set(values) == {"range"}:
+                out[key] = list(range(*values["range"]))
+            else:
+                out[key] = values
+        return out
+
+    @field_validator("grid")
+    @classmethod
+    def _non_empty(cls, grid: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in grid.items():
+            if not values:
+                raise ValueError(f"{key}: needs at least one value")
+        return grid
+
+    def output_path(self) -> Path:
+        """Where the table goes."""
+        if self.output is None:
+            return Path("results") / self.name / "sweep.csv"
+        return (self.base_dir or Path.cwd()) / self.output
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file (one-line :class:`MrisimInputError` on failure)."""
+    path = Path(path)
+    if not path.is_file():
+        raise MrisimInputError(f"{path}: sweep file not found")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError:
+        raise MrisimInputError(f"{path}: not valid YAML") from None
+    if not isinstance(data, dict):
+        raise MrisimInputError(f"{path}: a sweep must be a YAML mapping")
+    try:
+        return SweepSpec.model_validate({**data, "base_dir": path.resolve().parent})
+    except ValidationError as exc:
+        raise MrisimInputError(format_validation_error(exc, str(path))) from None
+
+
+def grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    """Every combination of the grid, in a fixed order (the last key fastest)."""
+    keys = list(grid)
+    return [dict(zip(keys, combo, strict=True)) for combo in product(*grid.values())]
+
+
+def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set a dotted ``key`` in a scenario mapping, in place.
+
+    ``estimators.LABEL`` selects the estimator whose ``name`` (or kind) is
+    LABEL; a bare-string estimator entry is expanded to a mapping first.
+
+    Raises
+    ------
+    KeyError
+        If an intermediate key does not exist (the message says which).
+    """
+    parts = key.split(".")
+    node: Any = data
+    for depth, part in enumerate(parts[:-1]):
+        if isinstance(node, list):
+            node = _estimator_entry(node, part, ".".join(parts[: depth + 1]))
+        else:
+            if part not in node:
+                node[part] = {}
+            node = node[part]
+    last = parts[-1]
+    if isinstance(node, list):
+        raise KeyError(f"{key}: cannot replace a whole list entry")
+    node[last] = value
+
+
+def _estimator_entry(entries: list[Any], label: str, where: str) -> dict[str, Any]:
+    for i, entry in enumerate(entries):
+        spec = {"kind": entry} if isinstance(entry, str) else entry
+        kind = str(spec.get("kind", ""))
+        if spec.get("name", kind.rsplit(":", 1)[-1]) == label:
+            entries[i] = spec
+            spec.setdefault("params", {})
+            return spec
+    raise KeyError(f"{where}: no estimator labelled {label!r}")
+
+
+def _point_key(point: dict[str, Any]) -> str:
+    return json.dumps(point, sort_keys=True)
+
+
+def _scenario_for(spec: SweepSpec, base: dict[str, Any], point: dict[str, Any]):  # noqa: ANN202
+    source = f"{spec.base_dir / spec.scenario if spec.base_dir else spec.scenario}"
+    data = copy.deepcopy(base)
+    for key, value in point.items():
+        try:
+            apply_override(data, key, value)
+        except KeyError as exc:
+            raise MrisimInputError(f"sweep grid: {exc.args[0]}") from None
+    where = f"{source} with " + ", ".join(f"{k}={v}" for k, v in point.items())
+    return parse_scenario(data, source=where, base_dir=Path(source).resolve().parent)
+
+
+def _run_point(
+    scenario_data: dict[str, Any], base_dir: str, source: str, point: dict
+) -> list[dict]:
+    """Worker: one grid point -> one row per estimator (runs in a subprocess)."""
+    from mrisim.simulation import run_scenario
+
+    scenario = parse_scenario(scenario_data, source=source, base_dir=Path(base_dir))
+    run = run_scenario(scenario, progress=False)
+    rows = []
+    for label, res in run.estimators.items():
+        m = res.metrics()
+        rows.append(
+            {
+                **{k: point[k] for k in point},
+                "estimator": label,
+                "nrmse": m["nrmse"],
+                "ssim": m["ssim"],
+                "rot_err_mean_deg": m["rot_err_deg"]["mean"],
+                "rot_err_max_deg": m["rot_err_deg"]["max"],
+                "trans_err_mean_mm": m["trans_err_mm"]["mean"],
+                "trans_err_max_mm": m["trans_err_mm"]["max"],
+                "step_median_ms": m["step_ms"]["median"],
+                "step_p95_ms": m["step_ms"]["p95"],
+            }
+        )
+    return rows
+
+
+def _done_points(path: Path, keys: list[str]) -> set[str]:
+    if not path.exists():
+        return set()
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames is None or list(reader.fieldnames) != [*keys, *METRIC_COLUMNS]:
+            raise MrisimInputError(
+                f"{path}: existing table has other columns than this sweep; move it away"
+            )
+        return {_point_key({k: yaml.safe_load(row[k]) for k in keys}) for row in reader}
+
+
+def _executor_map(
+    fn: Callable[..., list[dict]], jobs: list[tuple], scheduler: str | None, workers: int | None
+) -> Iterator[list[dict]]:
+    if scheduler is not None:
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+
+        with Client(scheduler) as client:
+            futures = [client.submit(fn, *job, pure=False) for job in jobs]
+            for fut in dask_completed(futures):
+                yield fut.result()
+        return
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+        futures = [pool.submit(fn, *job) for job in jobs]
+        for fut in as_completed(futures):
+            yield fut.result()
+
+
+def run_sweep(
+    spec: SweepSpec,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> tuple[Path, int, int]:
+    """Run every grid point not yet in the table.
+
+    Returns
+    -------
+    path : Path
+        The CSV table.
+    n_run, n_skipped : int
+        Points run now and points found done already.
+    """
+    base_path = (spec.base_dir or Path.cwd()) / spec.scenario
+    if not base_path.is_file():
+        raise MrisimInputError(f"sweep {spec.name}: scenario: {base_path} not found")
+    base = yaml.safe_load(base_path.read_text())
+    points = grid_points(spec.grid)
+    scenarios = [_scenario_for(spec, base, p) for p in points]  # validate all first
+    keys = list(spec.grid)
+    out = spec.output_path()
+    done = _done_points(out, keys)
+    todo = [(p, s) for p, s in zip(points, scenarios, strict=True) if _point_key(p) not in done]
+    jobs = [(s.model_dump(mode="json"), str(s.base_dir), s.source, p) for p, s in todo]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    new_file = not out.exists()
+    with out.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[*keys, *METRIC_COLUMNS])
+        if new_file:
+            writer.writeheader()
+        bar = tqdm(total=len(jobs), desc=spec.name, unit="point", disable=not progress)
+        for rows in _executor_map(_run_point, jobs, scheduler, workers):
+            writer.writerows(_csv_rows(rows, keys))
+            f.flush()
+            bar.update()
+        bar.close()
+    return out, len(jobs), len(points) - len(jobs)
+
+
+def _csv_rows(rows: Iterable[dict], keys: list[str]) -> list[dict]:
+    """Parameters written as YAML scalars so that they read back as the same values."""
+    out = []
+    for row in rows:
+        r = dict(row)
+        for k in keys:
+            r[k] = yaml.safe_dump(r[k], default_flow_style=True).strip().removesuffix("...").strip()
+        out.append(r)
+    return out
