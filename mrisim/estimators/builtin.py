@@ -4,4 +4,4 @@ Add a new built-in by writing its module with ``@register("name")`` and
 importing it here.
 """
 
-from mrisim.estimators import kalman_cv, simple, static, ukf  # noqa: F401
+from mrisim.estimators import hankel, kalman_cv, simple, static, ukf  # noqa: F401

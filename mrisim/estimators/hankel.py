@@ -1,0 +1,234 @@
+"""The Hankel system-identification estimator (the paper's method).
+
+At the newest arrived sample t, with window w and horizon h, it solves
+
+    minimise  || Hankel(B xhat(t-w), ..., B xhat(t+h)) ||_*
+    subject to |B xhat(t') - y(t')| <= eps_t'  (measured t' = t-w..t; NaN free)
+
+and predicts ``R(t+h)`` (projected to SO(3)) and ``d(t+h)`` from
+``xhat(t+h)``. The future samples are free, so minimising the rank surrogate
+inpaints them. See :mod:`mrisim.estimators.hankel_window` for the bound rule
+that keeps every window feasible, and :mod:`mrisim.estimators.hankel_admm` for
+the solver.
+
+Horizon: ``h = round((t_s - t_newest) / period_s)``. With the default timing
+(period = latency = one spoke) h = 1, as in the paper. When ``h <= 0`` (the
+spoke is at or before the newest sample) the estimator returns the newest
+sample's denoised pose, ``xhat(t)``, from the same h = 1 window (so it costs no
+extra solve). ``h`` is capped at ``max_horizon``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mrisim.estimators.base import register
+from mrisim.estimators.hankel_admm import AdmmOptions
+from mrisim.estimators.hankel_window import (
+    WarmStart,
+    WindowResult,
+    feasible_bounds,
+    sample_fits,
+    solve_window,
+)
+from mrisim.estimators.static import static_fit
+from mrisim.pose import Pose
+from mrisim.tracking import TrackerSample, TrackerSetup
+
+__all__ = [
+    "HankelEstimator",
+    "solve_window",
+    "feasible_bounds",
+    "sample_fits",
+    "WindowResult",
+    "WarmStart",
+    "AdmmOptions",
+]
+
+
+def _positive(name: str, value: object, kind: type = float) -> None:
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    if kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    if not ok or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive {kind.__name__}, got {value!r}")
+
+
+@register("hankel")
+class HankelEstimator:
+    """Windowed Hankel nuclear-norm prediction (Ayazoglu-Sznaier ADMM).
+
+    Parameters
+    ----------
+    window : int
+        w, an even number of past sample periods (the window holds w + 1
+        measured samples). Default 30.
+    eps_sigma : float
+        Box half-width in units of each row's noise sigma. Default 1.0.
+        Ignored when ``eps_mm`` is given.
+    eps_mm : float, optional
+        Absolute box half-width, the same for every row (mm for point rows,
+        the vectors' own unit for vector rows).
+    max_iter : int
+        ADMM iteration limit per window. Default 2000.
+    tol : float
+        ADMM tolerance on the RMS primal and dual residuals, in units of eps.
+        Default 1e-4.
+    rho : float
+        Penalty of the Hankel split, per eps. Default 2.0.
+    box_ratio : float
+        Penalty of the box split relative to ``rho``. Default 16.0.
+    relax : float
+        Over-relaxation factor, in [1, 2). Default 1.6.
+    adapt_every : int
+        Residual-balancing period for the penalty (0 = fixed penalty, the
+        default; the adaptation stops after 300 iterations).
+    warm_start : bool
+        Start each window from the previous one's iterates, shifted. Default True.
+    max_horizon : int, optional
+        Cap on the horizon h (sample periods); default ``window // 2``.
+    solver : str
+        ``"admm"`` (the only solver so far).
+    """
+
+    name = "hankel"
+
+    def __init__(
+        self,
+        *,
+        window: int = 30,
+        eps_sigma: float = 1.0,
+        eps_mm: float | None = None,
+        max_iter: int = 2000,
+        tol: float = 1e-4,
+        rho: float = 2.0,
+        box_ratio: float = 16.0,
+        relax: float = 1.6,
+        adapt_every: int = 0,
+        warm_start: bool = True,
+        max_horizon: int | None = None,
+        solver: str = "admm",
+    ) -> None:
+        if not (isinstance(window, int) and not isinstance(window, bool)) or window < 2:
+            raise ValueError(f"window must be an even integer >= 2, got {window!r}")
+        if window % 2:
+            raise ValueError(f"window must be even, got {window}")
+        _positive("eps_sigma", eps_sigma)
+        if eps_mm is not None:
+            _positive("eps_mm", eps_mm)
+        _positive("max_iter", max_iter, int)
+        _positive("tol", tol)
+        _positive("rho", rho)
+        _positive("box_ratio", box_ratio)
+        if not isinstance(relax, int | float) or not 1.0 <= relax < 2.0:
+            raise ValueError(f"relax must be in [1, 2), got {relax!r}")
+        if not isinstance(adapt_every, int) or adapt_every < 0:
+            raise ValueError(f"adapt_every must be an integer >= 0, got {adapt_every!r}")
+        if not isinstance(warm_start, bool):
+            raise ValueError(f"warm_start must be true or false, got {warm_start!r}")
+        if max_horizon is None:
+            max_horizon = max(window // 2, 1)
+        _positive("max_horizon", max_horizon, int)
+        if solver != "admm":
+            raise ValueError(f"solver must be 'admm', got {solver!r}")
+        self.window = window
+        self.eps_sigma = float(eps_sigma)
+        self.eps_mm = None if eps_mm is None else float(eps_mm)
+        self.max_iter = max_iter
+        self.tol = float(tol)
+        self.options = AdmmOptions(
+            rho=float(rho),
+            box_ratio=float(box_ratio),
+            relax=float(relax),
+            adapt_every=adapt_every,
+            max_iter=max_iter,
+            tol=float(tol),
+        )
+        self.warm_start = warm_start
+        self.max_horizon = max_horizon
+        self._setup: TrackerSetup | None = None
+        self.iterations: list[int] = []
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        self._times: deque[float] = deque(maxlen=self.window + 1)
+        self._ys: deque[NDArray[np.float64]] = deque(maxlen=self.window + 1)
+        self._n_slots = 0
+        self._static = Pose.identity()
+        self._cache: tuple[tuple[int, int], NDArray[np.float64]] | None = None
+        self._warm: tuple[int, int, WarmStart] | None = None
+        self.iterations = []
+
+    def reset(self, setup: TrackerSetup) -> None:
+        """Take the observation matrix, noise and timing; forget all samples."""
+        self._setup = setup
+        self._b = setup.observation_matrix
+        self._weights = 1.0 / setup.noise_sigma
+        self._eps = (
+            np.full(self._b.shape[0], self.eps_mm)
+            if self.eps_mm is not None
+            else self.eps_sigma * setup.noise_sigma
+        )
+        self._reset_state()
+
+    def _push(self, t_s: float, y: NDArray[np.float64]) -> None:
+        self._times.append(t_s)
+        self._ys.append(y)
+        self._n_slots += 1
+
+    def update(self, sample: TrackerSample) -> None:
+        """Append the sample to the window; a gap of whole periods becomes NaN samples."""
+        assert self._setup is not None, "reset() must be called first"
+        period = self._setup.period_s
+        y = np.asarray(sample.y, dtype=np.float64).reshape(-1)
+        if self._times:
+            steps = int(round((sample.t_s - self._times[-1]) / period))
+            if steps < 1:
+                return  # not newer than the window's last sample
+            for _ in range(min(steps - 1, self.window + 1)):
+                self._push(self._times[-1] + period, np.full_like(y, np.nan))
+        self._push(float(sample.t_s), y)
+        pose = static_fit(y, self._b, weights=self._weights)
+        if pose is not None:
+            self._static = pose
+
+    def _solve(self, horizon: int) -> NDArray[np.float64]:
+        key = (self._n_slots, horizon)
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1]
+        warm = None
+        if self.warm_start and self._warm is not None:
+            n_prev, h_prev, state = self._warm
+            if h_prev == horizon and 0 < self._n_slots - n_prev < self.window:
+                warm = state.shifted(self._n_slots - n_prev)
+        y = np.array(self._ys)
+        result = solve_window(
+            y,
+            self._b,
+            self._eps[None, :],
+            horizon,
+            warm=warm,
+            max_iter=self.max_iter,
+            tol=self.tol,
+            options=self.options,
+        )
+        self.iterations.append(result.iterations)
+        self._warm = (self._n_slots, horizon, result.warm)
+        self._cache = (key, result.x)
+        return result.x
+
+    def predict(self, t_s: float) -> Pose:
+        """Pose at ``t_s``: static fit during warm-up, then the Hankel prediction."""
+        if len(self._ys) < self.window + 1 or self._setup is None:
+            return self._static
+        h = int(round((t_s - self._times[-1]) / self._setup.period_s))
+        h = min(h, self.max_horizon)
+        x = self._solve(max(h, 1))
+        col = self.window + max(h, 0)
+        state = x[:, col]
+        if not np.all(np.isfinite(state)):
+            return self._static
+        return Pose.from_state_vector(state)
