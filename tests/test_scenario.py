@@ -74,3 +74,18 @@ def test_module_class_estimator_reference(write_yaml, small_scenario):
     assert scenario.estimators[-1].label == "FirstSample"
     small_scenario["estimators"][-1]["params"]["scale"] = -1.0
     assert "scale must be positive" in _error(write_yaml, small_scenario)
+
+
+def test_every_shipped_scenario_and_sweep_validates():
+    from pathlib import Path
+
+    from mrisim.sweep import load_sweep
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    scenarios = sorted(root.glob("*.yaml"))
+    assert any(p.name == "quickstart.yaml" for p in scenarios)
+    for path in scenarios:
+        check_scenario(load_scenario(path))
+    for path in sorted((root / "sweeps").glob("*.yaml")):
+        spec = load_sweep(path)
+        assert (path.parent / spec.scenario).is_file()
