@@ -214,6 +214,9 @@ def solve_window(
     n_samples = n_meas + horizon
     finite_e = e[np.isfinite(e)]
     scale = float(np.median(finite_e)) if finite_e.size else 1.0
+    # Near-equality boxes (noise-free data): solve in units of 1e-4 of the data instead.
+    y_rms = float(np.sqrt(np.nanmean(y**2))) if np.isfinite(y).any() else 0.0
+    scale = max(scale, 1e-4 * y_rms) if y_rms > 0 else scale
     ys = np.where(np.isfinite(y), y, 0.0) / scale
     lo = np.where(np.isfinite(y), ys - e / scale, -np.inf).T
     hi = np.where(np.isfinite(y), ys + e / scale, np.inf).T
