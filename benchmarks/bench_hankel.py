@@ -1,0 +1,106 @@
+"""Benchmark of the Hankel estimator's window solve (per prediction), cold and warm.
+
+Tracker: 4 points, 2 orientation vectors, sigma 0.1, one sample per 5 ms spoke,
+h = 1. Motion: still, a nod (rotation about x) with a shift, still again.
+
+    python benchmarks/bench_hankel.py            # w = 10, 30, 60, 100; cvxpy at w = 10
+    python benchmarks/bench_hankel.py --quick    # w = 10, 30, few predictions, no cvxpy
+    python benchmarks/bench_hankel.py --json     # one JSON object, nothing else
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from mrisim.estimators.hankel import HankelEstimator, feasible_bounds
+from mrisim.tracking import TrackerConfig, simulate_tracking
+
+
+class NodWithStillPeriods:
+    """Still for 0.2 s, a 5 degree nod with a 2 mm shift over 0.4 s, then still."""
+
+    def rotations_translations(self, t_s):
+        t = np.asarray(t_s, dtype=np.float64)
+        phase = np.clip((t - 0.2) / 0.4, 0.0, 1.0)
+        bump = np.sin(np.pi * phase) ** 2
+        rot = Rotation.from_rotvec(np.outer(np.deg2rad(5.0) * bump, [1.0, 0.0, 0.0])).as_matrix()
+        d = np.outer(bump, [0.0, 2.0, 1.0])
+        return rot, d
+
+
+def _time_predictions(est, setup, samples, start, n):
+    est.reset(setup)
+    times = []
+    for i, s in enumerate(samples[: start + n]):
+        est.update(s)
+        if i >= start:
+            t0 = time.perf_counter()
+            est.predict(s.t_s + setup.period_s)
+            times.append(time.perf_counter() - t0)
+    return np.array(times) * 1e3, np.array(est.iterations)
+
+
+def _cvxpy_ms(setup, samples, w, start):
+    from mrisim.estimators.hankel_reference import cvxpy_window
+
+    y = np.array([s.y for s in samples[start - w : start + 1]])
+    b = setup.observation_matrix
+    eps = feasible_bounds(y, b, setup.noise_sigma)
+    t0 = time.perf_counter()
+    cvxpy_window(y, b, eps, 1)
+    return (time.perf_counter() - t0) * 1e3
+
+
+def run(quick: bool) -> dict:
+    rng = np.random.default_rng(0)
+    setup, samples = simulate_tracking(NodWithStillPeriods(), TrackerConfig(), 1.2, rng)
+    sizes = [10, 30] if quick else [10, 30, 60, 100]
+    out = {}
+    for w in sizes:
+        n_warm = 6 if quick else (30 if w <= 30 else 10)
+        n_cold = 2 if quick else (6 if w <= 30 else 3)
+        start = max(w, 0.25 / setup.period_s)  # predictions start in the nod
+        start = int(start)
+        warm_ms, iters = _time_predictions(HankelEstimator(window=w), setup, samples, start, n_warm)
+        cold_ms, _ = _time_predictions(
+            HankelEstimator(window=w, warm_start=False), setup, samples, start, n_cold
+        )
+        cvx = None if (quick or w > 10) else _cvxpy_ms(setup, samples, w, start)
+        out[str(w)] = {
+            "warm_median_ms": float(np.median(warm_ms[1:])),  # the first one is cold
+            "warm_p95_ms": float(np.percentile(warm_ms[1:], 95)),
+            "cold_median_ms": float(np.median(cold_ms)),
+            "iterations": float(np.mean(iters[1:])),
+            "cvxpy_ms": cvx,
+        }
+    return {"w": out}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="w = 10, 30 only; few predictions")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    result = run(args.quick)
+    if args.json:
+        print(json.dumps(result))
+        return
+    print(
+        f"{'w':>4} {'warm med ms':>12} {'warm p95 ms':>12} {'cold med ms':>12} "
+        f"{'iterations':>10} {'cvxpy ms':>10}"
+    )
+    for w, row in result["w"].items():
+        cvx = "-" if row["cvxpy_ms"] is None else f"{row['cvxpy_ms']:.0f}"
+        print(
+            f"{w:>4} {row['warm_median_ms']:12.1f} {row['warm_p95_ms']:12.1f} "
+            f"{row['cold_median_ms']:12.1f} {row['iterations']:10.0f} {cvx:>10}"
+        )
+
+
+if __name__ == "__main__":
+    main()
