@@ -59,7 +59,15 @@ from typing import Any
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
@@ -260,30 +268,42 @@ class StudySpec(_Strict):
             raise ValueError(f"trace names must be unique; repeated: {', '.join(dupes)}")
         return traces
 
-    @model_validator(mode="after")
-    def _consistent(self) -> StudySpec:
-        n = self.duration_s / (self.sample_period_ms / 1e3)
-        if n > _MAX_SAMPLES:
+    @field_validator("sample_period_ms")
+    @classmethod
+    def _not_too_many_samples(cls, period_ms: float, info: ValidationInfo) -> float:
+        duration_s = info.data.get("duration_s")
+        if duration_s is not None and duration_s / (period_ms / 1e3) > _MAX_SAMPLES:
             raise ValueError(
-                f"duration_s / sample_period gives {n:.0f} samples; allowed: <= {_MAX_SAMPLES}"
+                f"duration_s / sample_period gives {duration_s / (period_ms / 1e3):.0f} samples; "
+                f"allowed: <= {_MAX_SAMPLES}"
             )
-        labels = [r.label for r in self.references] + [s.label for s in self.sweeps]
+        return period_ms
+
+    @field_validator("sweeps")
+    @classmethod
+    def _unique_labels(cls, sweeps: list[StudySweep], info: ValidationInfo) -> list[StudySweep]:
+        labels = [r.label for r in info.data.get("references", [])] + [s.label for s in sweeps]
         dupes = sorted({x for x in labels if labels.count(x) > 1})
         if dupes:
-            raise ValueError(f"estimator labels must be unique; repeated: {', '.join(dupes)}")
-        sweeps = {s.label: s for s in self.sweeps}
-        for label, values in self.tracking_plots.items():
+            raise ValueError(
+                f"estimator labels (references and sweeps) must be unique; repeated: "
+                f"{', '.join(dupes)}; give one a name"
+            )
+        return sweeps
+
+    @field_validator("tracking_plots")
+    @classmethod
+    def _plots_in_sweeps(cls, plots: dict, info: ValidationInfo) -> dict:
+        sweeps = {s.label: s for s in info.data.get("sweeps", [])}
+        for label, values in plots.items():
             if label not in sweeps:
-                raise ValueError(
-                    f"tracking_plots: {label!r} is not a sweep; allowed: {', '.join(sweeps)}"
-                )
+                raise ValueError(f"{label!r} is not a sweep; allowed: {', '.join(sweeps)}")
             for v in values:
                 if _match_value(v, sweeps[label].values) is None:
                     raise ValueError(
-                        f"tracking_plots.{label}: {v} is not one of the swept values "
-                        f"{sweeps[label].values}"
+                        f"{label}: {v} is not one of the swept values {sweeps[label].values}"
                     )
-        return self
+        return plots
 
     @property
     def period_s(self) -> float:
