@@ -23,6 +23,7 @@ from __future__ import annotations
 import copy
 import csv
 import json
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -226,7 +227,10 @@ def _executor_map(
             for fut in dask_completed(futures):
                 yield fut.result()
         return
-    with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+    # "spawn", not fork: a forked child can inherit finufft's FFTW/OpenMP locks
+    # held by another thread of the parent and deadlock in its first plan.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=context) as pool:
         futures = [pool.submit(fn, *job) for job in jobs]
         for fut in as_completed(futures):
             yield fut.result()
