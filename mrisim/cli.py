@@ -1,4 +1,5 @@
-"""The ``mrisim`` command line: ``run``, ``validate``, ``list``, ``sweep``.
+"""The ``mrisim`` command line: ``run``, ``validate``, ``list``, ``sweep``, ``study``,
+``figures``.
 
 Bad input (a malformed scenario, an unknown estimator, a missing file, an
 impossible value) prints one line to stderr and exits with status 2, leaving
@@ -22,7 +23,9 @@ EXIT_BAD_INPUT = 2
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mrisim", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="mrisim", description="Simulate 2D radial MRI with prospective motion correction."
+    )
     p.add_argument("--version", action="version", version=f"mrisim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="simulate a scenario and write its results")
@@ -37,6 +40,16 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
     sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    st = sub.add_parser("study", help="run a tracking-only parameter study (the paper's Fig. 1)")
+    st.add_argument("study", type=Path, help="study YAML file")
+    st.add_argument("--out", type=Path, help="output folder (default results/NAME)")
+    st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    st.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    fig = sub.add_parser("figures", help="regenerate every image and table under results/")
+    fig.add_argument("--scenarios", type=Path, default=Path("scenarios"))
+    fig.add_argument("--results", type=Path, default=Path("results"))
+    fig.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    fig.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p
 
 
@@ -119,8 +132,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from mrisim.sweep import load_sweep, run_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise MrisimInputError(f"--workers: must be at least 1, got {args.workers}")
+    _check_workers(args.workers)
     spec = load_sweep(args.sweep)
     start = time.perf_counter()
     path, n_run, n_skipped = run_sweep(
@@ -132,6 +144,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from mrisim.study import run_study
+
+    _check_workers(args.workers)
+    start = time.perf_counter()
+    run_study(args.study, out_dir=args.out, workers=args.workers, progress=not args.no_progress)
+    print(f"{args.study}: study done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 1:
+        raise MrisimInputError(f"--workers: must be at least 1, got {workers}")
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from mrisim.regenerate import regenerate
+
+    _check_workers(args.workers)
+    timings = regenerate(
+        args.scenarios, args.results, workers=args.workers, progress=not args.no_progress
+    )
+    print(f"regenerated {args.results}/ in {timings['total']:.1f} s")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mrisim`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
@@ -140,6 +178,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "validate": _cmd_validate,
         "list": _cmd_list,
         "sweep": _cmd_sweep,
+        "study": _cmd_study,
+        "figures": _cmd_figures,
     }
     try:
         return commands[args.command](args)
