@@ -27,7 +27,7 @@ from mrisim.estimators.base import Estimator
 from mrisim.pose import Pose, in_plane_angle_rad
 from mrisim.tracking import TrackerSample, TrackerSetup
 
-__all__ = ["AcquisitionResult", "KSpaceModel", "spoke_signal", "acquire"]
+__all__ = ["AcquisitionResult", "KSpaceModel", "SampleFeed", "spoke_signal", "acquire"]
 
 # Arrival times are compared with spoke times computed in floating point.
 _TIME_TOL_S = 1e-9
@@ -65,6 +65,53 @@ class AcquisitionResult:
     rotation_hat: NDArray[np.float64]
     translation_hat_mm: NDArray[np.float64]
     step_ms: NDArray[np.float64]
+
+
+class SampleFeed:
+    """Feeds an estimator the way the scanner does: only what has arrived.
+
+    Parameters
+    ----------
+    estimator : Estimator
+        Reset here with ``setup``.
+    setup : TrackerSetup
+        Reference geometry, noise and timing.
+    samples : sequence of TrackerSample
+        All tracker samples, in time order.
+
+    Notes
+    -----
+    :meth:`step` must be called with non-decreasing times. Before
+    ``predict(t)`` the estimator gets, once each and in order, every sample
+    whose ``arrival_s <= t`` (with 1e-9 s of tolerance for times computed in
+    floating point). Nothing else reaches it: not the truth, not later samples.
+    """
+
+    def __init__(
+        self, estimator: Estimator, setup: TrackerSetup, samples: Sequence[TrackerSample]
+    ) -> None:
+        self.estimator = estimator
+        self._samples = samples
+        self._arrivals = np.array([s.arrival_s for s in samples])
+        self._next = 0
+        estimator.reset(setup)
+
+    def step(self, t_s: float) -> tuple[Pose, float]:
+        """Deliver what has arrived by ``t_s``, then predict.
+
+        Returns
+        -------
+        pose : Pose
+            The estimator's prediction for ``t_s``.
+        step_ms : float
+            Wall time of the ``update`` calls and the ``predict`` (ms).
+        """
+        start = time.perf_counter()
+        while self._next < len(self._samples) and self._arrivals[self._next] <= t_s + _TIME_TOL_S:
+            self.estimator.update(self._samples[self._next])
+            self._next += 1
+        pose = self.estimator.predict(t_s)
+        return pose, (time.perf_counter() - start) * 1e3
 
 
 def _rot2(angle_rad: float) -> NDArray[np.float64]:
@@ -152,18 +199,10 @@ def acquire(
     rot_hat = np.empty((n_spokes, 3, 3))
     d_hat = np.empty((n_spokes, 3))
     step_ms = np.empty(n_spokes)
-    estimator.reset(setup)
-    arrivals = np.array([s.arrival_s for s in samples])
-    next_sample = 0
+    feed = SampleFeed(estimator, setup, samples)
     spokes = tqdm(range(n_spokes), desc=label, unit="spoke", disable=not progress, leave=False)
     for s in spokes:
-        t_s = float(spoke_times_s[s])
-        start = time.perf_counter()
-        while next_sample < len(samples) and arrivals[next_sample] <= t_s + _TIME_TOL_S:
-            estimator.update(samples[next_sample])
-            next_sample += 1
-        pose_hat = estimator.predict(t_s)
-        step_ms[s] = (time.perf_counter() - start) * 1e3
+        pose_hat, step_ms[s] = feed.step(float(spoke_times_s[s]))
         _check_pose(pose_hat, label, s)
         rot_hat[s] = pose_hat.rotation
         d_hat[s] = pose_hat.translation_mm
