@@ -6,19 +6,28 @@ h = 1. Motion: still, a nod (rotation about x) with a shift, still again.
     python benchmarks/bench_hankel.py            # w = 10, 30, 60, 100; cvxpy at w = 10
     python benchmarks/bench_hankel.py --quick    # w = 10, 30, few predictions, no cvxpy
     python benchmarks/bench_hankel.py --json     # one JSON object, nothing else
+
+BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1`` unless already set):
+on this 2-core machine shared with other jobs, a threaded 52 x 52 ``eigh``
+took 33 ms instead of 0.2 ms. Do the same in a real-time loop.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import time
+import os
 
-import numpy as np
-from scipy.spatial.transform import Rotation
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from mrisim.estimators.hankel import HankelEstimator, feasible_bounds
-from mrisim.tracking import TrackerConfig, simulate_tracking
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from mrisim.estimators.hankel import HankelEstimator, feasible_bounds  # noqa: E402
+from mrisim.tracking import TrackerConfig, simulate_tracking  # noqa: E402
 
 
 class NodWithStillPeriods:
@@ -59,6 +68,7 @@ def _cvxpy_ms(setup, samples, w, start):
 def run(quick: bool) -> dict:
     rng = np.random.default_rng(0)
     setup, samples = simulate_tracking(NodWithStillPeriods(), TrackerConfig(), 1.2, rng)
+    _time_predictions(HankelEstimator(window=6), setup, samples, 6, 2)  # compile / load kernels
     sizes = [10, 30] if quick else [10, 30, 60, 100]
     out = {}
     for w in sizes:

@@ -98,8 +98,8 @@ def test_tracker_window_matches_cvxpy(seed):
     y, b, sigma = _tracker_window(seed, w)
     eps = feasible_bounds(y, b, sigma)
     x_ref, obj_ref = cvxpy_window(y, b, eps, 1)
-    # Judge convergence by the prediction, not the flag: some windows need >30k iterations.
-    res = solve_window(y, b, sigma, 1, tol=1e-5, max_iter=30_000)
+    # Judge convergence by the prediction, not the flag.
+    res = solve_window(y, b, sigma, 1, tol=1e-7, max_iter=100_000)
     np.testing.assert_allclose(res.eps, eps)
     assert abs(res.objective - obj_ref) <= 1e-4 * obj_ref
     for col in (w, w + 1):  # denoised newest sample and the prediction
@@ -165,14 +165,35 @@ def test_warm_start_reaches_the_same_optimum():
     b, sigma = setup.observation_matrix, setup.noise_sigma
     y = np.array([s.y for s in samples])
     w = 8
-    first = solve_window(y[10 : 10 + w + 1], b, sigma, 1, tol=1e-7, max_iter=100_000)
-    cold = solve_window(y[11 : 12 + w], b, sigma, 1, tol=1e-7, max_iter=100_000)
+    first = solve_window(y[10 : 10 + w + 1], b, sigma, 1, tol=1e-8, max_iter=100_000)
+    cold = solve_window(y[11 : 12 + w], b, sigma, 1, tol=1e-8, max_iter=100_000)
     warm = solve_window(
-        y[11 : 12 + w], b, sigma, 1, warm=first.warm.shifted(1), tol=1e-7, max_iter=100_000
+        y[11 : 12 + w], b, sigma, 1, warm=first.warm.shifted(1), tol=1e-8, max_iter=100_000
     )
     assert warm.converged and cold.converged
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-3)
     assert abs(warm.objective - cold.objective) <= 1e-6 * cold.objective
+
+
+def test_compiled_kernel_matches_numpy_reference_path():
+    """The numba kernel and the numpy implementation of the same iteration agree."""
+    from mrisim.estimators.hankel_admm import AdmmOptions, admm_solve, initial_state
+    from mrisim.estimators.hankel_ops import reduce_observation
+
+    y, b, sigma = _tracker_window(8, 8)
+    eps = feasible_bounds(y, b, sigma) / 0.1
+    red = reduce_observation(b)
+    ys = np.where(np.isfinite(y), y, 0.0) / 0.1
+    lo = np.where(np.isfinite(y), ys - eps, -np.inf).T
+    hi = np.where(np.isfinite(y), ys + eps, np.inf).T
+    z0 = np.linalg.lstsq(red.q, ys.T, rcond=None)[0]
+    z0 = np.concatenate([z0, z0[:, -1:]], axis=1)
+    opts = AdmmOptions(tol=1e-9, max_iter=100_000)
+    start = initial_state(z0, red.q, y.shape[0], opts.rho, opts.box_ratio)
+    fast, it_fast, ok_fast = admm_solve(red.q, lo, hi, start, opts)
+    slow, it_slow, ok_slow = admm_solve(red.q, lo, hi, start, opts, compiled=False)
+    assert ok_fast and ok_slow
+    np.testing.assert_allclose(fast.z[:, -2:], slow.z[:, -2:], atol=1e-4)
 
 
 def test_bad_inputs_raise_value_error():

@@ -75,17 +75,21 @@ class HankelEstimator:
     max_iter : int
         ADMM iteration limit per window. Default 2000.
     tol : float
-        ADMM tolerance on the RMS primal and dual residuals, in units of eps.
-        Default 1e-4.
+        Tolerance on the RMS fixed-point residual of the (Anderson-accelerated)
+        ADMM, in units of eps. Default 1e-6 (predictions within 0.01 deg and
+        0.01 mm of the optimum on a tracked nod at w = 30).
     rho : float
-        Penalty of the Hankel split, per eps. Default 2.0.
+        Penalty of the Hankel split, per eps. Default 10.0 (tuned on tracked
+        nod windows; 0.3-3 needed 5-100x more iterations).
     box_ratio : float
         Penalty of the box split relative to ``rho``. Default 16.0.
     relax : float
-        Over-relaxation factor, in [1, 2). Default 1.6.
+        Over-relaxation factor, in [1, 2). Default 1.0 (1.5 did not help with
+        Anderson acceleration).
     adapt_every : int
         Residual-balancing period for the penalty (0 = fixed penalty, the
-        default; the adaptation stops after 300 iterations).
+        default; the adaptation stops after 300 iterations and runs the numpy
+        reference path instead of the compiled kernel).
     warm_start : bool
         Start each window from the previous one's iterates, shifted. Default True.
     max_horizon : int, optional
@@ -103,10 +107,10 @@ class HankelEstimator:
         eps_sigma: float = 1.0,
         eps_mm: float | None = None,
         max_iter: int = 2000,
-        tol: float = 1e-4,
-        rho: float = 2.0,
+        tol: float = 1e-6,
+        rho: float = 10.0,
         box_ratio: float = 16.0,
-        relax: float = 1.6,
+        relax: float = 1.0,
         adapt_every: int = 0,
         warm_start: bool = True,
         max_horizon: int | None = None,

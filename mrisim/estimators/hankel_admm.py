@@ -11,12 +11,25 @@ separate blocks, so that
   counts) and ``Q^T Q = I``, so it is a weighted anti-diagonal average of J and
   the back-projected box variable.
 
-Unscaled duals, over-relaxation, and residual balancing of the penalty during
-the first iterations (then the penalty is frozen, which keeps the textbook
-convergence guarantee). It stops when the RMS primal residual and the RMS dual
-residual (both in the solver's length unit, see ``scale`` below) are below
-``tol``. Everything here is in scaled units: the caller divides lengths by the
-bound scale, so ``tol = 1e-3`` means a thousandth of eps.
+The iteration is run in its Douglas-Rachford form: with ``W = J + Lambda/rho``
+and ``S = u + mu/rho_u`` (the inputs of the two proximal steps), one
+over-relaxed ADMM iteration is a fixed-point map ``(W, S) -> T(W, S)``:
+
+    J = SVT_{1/rho}(W),  u = clip(S, lo, hi),
+    z = argmin rho |Hankel(z) - (2J - W)|^2 + rho_u |Q z - (2u - S)|^2,
+    W+ = W + alpha (Hankel(z) - J),  S+ = S + alpha (Q z - u).
+
+A fixed point of ``T`` is a KKT point of the window problem, so the solver
+stops on the fixed-point residual ``|T(x) - x| / alpha`` (RMS, the primal
+residual of the split). The map is accelerated with type-II Anderson
+acceleration (memory ``aa_memory``), safeguarded: an extrapolated point is
+kept only if its fixed-point residual is no larger than that of the point it
+came from; otherwise the plain step is taken and the memory is cleared (see
+Zhang, O'Donoghue and Boyd, "Globally convergent type-I Anderson acceleration
+for nonsmooth fixed-point iterations", SIAM J. Optim. 2020, for the idea).
+
+Everything here is in scaled units: the caller divides lengths by the bound
+scale, so ``tol = 1e-4`` means a ten-thousandth of eps and ``rho`` is per eps.
 """
 
 from __future__ import annotations
@@ -26,6 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from mrisim.estimators.hankel_kernels import anderson_admm
 from mrisim.estimators.hankel_ops import (
     antidiagonal_counts,
     gram_svt,
@@ -44,28 +58,32 @@ class AdmmOptions:
     Attributes
     ----------
     rho : float
-        Initial penalty of the Hankel split ``J = Hankel(z)``.
+        Penalty of the Hankel split ``J = Hankel(z)``.
     box_ratio : float
         Penalty of the box split ``u = Q z`` relative to ``rho``.
     relax : float
         Over-relaxation factor in [1, 2).
     adapt_every : int
-        Residual balancing period (iterations); 0 disables it.
+        Residual balancing period (iterations); 0 (the default) keeps the
+        penalty fixed. A change clears the Anderson memory.
     adapt_until : int
         Last iteration at which the penalty may change (then it is frozen).
     max_iter : int
-        Iteration limit.
+        Limit on evaluations of the fixed-point map.
     tol : float
-        RMS primal and dual residual tolerance (scaled units).
+        RMS fixed-point (primal) residual tolerance (scaled units).
+    aa_memory : int
+        Anderson acceleration memory; 0 runs the plain ADMM.
     """
 
-    rho: float = 2.0
+    rho: float = 10.0
     box_ratio: float = 16.0
-    relax: float = 1.6
+    relax: float = 1.0
     adapt_every: int = 0
     adapt_until: int = 300
     max_iter: int = 5000
-    tol: float = 1e-4
+    tol: float = 1e-6
+    aa_memory: int = 10
 
 
 @dataclass(frozen=True)
@@ -76,66 +94,56 @@ class AdmmState:
     ----------
     z : ndarray, shape (k, L)
         Reduced trajectory (scaled).
-    j : ndarray, shape (k, r, c)
-        Hankel split variable.
-    lam : ndarray, shape (k, r, c)
-        Dual of ``J = Hankel(z)``.
-    u : ndarray, shape (m, n_meas)
-        Box split variable.
-    mu : ndarray, shape (m, n_meas)
-        Dual of ``u = Q z``.
+    w : ndarray, shape (k, r, c)
+        Input of the SVT step, ``J + Lambda/rho``.
+    s : ndarray, shape (m, n_meas)
+        Input of the box step, ``u + mu/rho_u``.
     rho : float
-        Penalty of the Hankel split when the state was saved.
+        Penalty of the Hankel split the state belongs to.
     """
 
     z: NDArray[np.float64]
-    j: NDArray[np.float64]
-    lam: NDArray[np.float64]
-    u: NDArray[np.float64]
-    mu: NDArray[np.float64]
+    w: NDArray[np.float64]
+    s: NDArray[np.float64]
     rho: float
 
     def shifted(self, n: int) -> AdmmState:
         """The state moved ``n`` samples later (oldest dropped, newest extrapolated).
 
-        Duals and split variables move along the Hankel anti-diagonals, so that
-        entry ``(i, j)`` of the new matrices is an old entry of sample
-        ``i + j + n``; samples past the old end repeat the last one.
+        ``W`` moves along the Hankel anti-diagonals, so that entry ``(i, j)`` of
+        the new matrix is an old entry of sample ``i + j + n``; samples past the
+        old end repeat the last one.
         """
         if n == 0:
             return self
         k, n_samples = self.z.shape
         r, c = hankel_shape(n_samples)
         src = np.minimum(np.arange(n_samples) + n, n_samples - 1)
-        z = self.z[:, src]
         # Entry (i, j) -> (i + n, j) while inside, else along the last row.
         ii = np.arange(r)[:, None] + n + np.zeros((1, c), dtype=int)
         jj = np.zeros((r, 1), dtype=int) + np.arange(c)[None, :]
         over = np.maximum(ii - (r - 1), 0)
         ii = ii - over
         jj = np.minimum(jj + over, c - 1)
-        n_meas = self.u.shape[1]
+        n_meas = self.s.shape[1]
         src_m = np.minimum(np.arange(n_meas) + n, n_meas - 1)
-        return replace(
-            self,
-            z=z,
-            j=self.j[:, ii, jj],
-            lam=self.lam[:, ii, jj],
-            u=self.u[:, src_m],
-            mu=self.mu[:, src_m],
-        )
+        return replace(self, z=self.z[:, src], w=self.w[:, ii, jj], s=self.s[:, src_m])
 
     def rescaled(self, factor: float) -> AdmmState:
         """The state for lengths multiplied by ``factor`` (duals are unitless)."""
         if factor == 1.0:
             return self
         return replace(
-            self, z=self.z * factor, j=self.j * factor, u=self.u * factor, rho=self.rho / factor
+            self, z=self.z * factor, w=self.w * factor, s=self.s * factor, rho=self.rho / factor
         )
 
 
 def initial_state(
-    z0: NDArray[np.float64], q: NDArray[np.float64], n_meas: int, rho: float
+    z0: NDArray[np.float64],
+    q: NDArray[np.float64],
+    n_meas: int,
+    rho: float,
+    box_ratio: float = AdmmOptions.box_ratio,
 ) -> AdmmState:
     """Cold start from a trajectory guess: J = Hankel(z0), Lambda = U V^T of it.
 
@@ -152,7 +160,50 @@ def initial_state(
     grad = hankel_adjoint(lam, z0.shape[1])
     mu = -(q @ grad[:, :n_meas])
     u = q @ z0[:, :n_meas]
-    return AdmmState(z=z0.copy(), j=h.copy(), lam=lam, u=u, mu=mu, rho=rho)
+    return AdmmState(z=z0.copy(), w=h + lam / rho, s=u + mu / (box_ratio * rho), rho=rho)
+
+
+class _Map:
+    """The over-relaxed ADMM iteration as a fixed-point map on ``x = (vec W, vec S)``."""
+
+    def __init__(self, q, lo, hi, shape_w, n_samples, rho, ratio, alpha):
+        self.q, self.lo, self.hi = q, lo, hi
+        self.shape_w = shape_w
+        self.n_w = int(np.prod(shape_w))
+        self.n_samples = n_samples
+        self.n_meas = lo.shape[1]
+        self.alpha = alpha
+        self.set_rho(rho, ratio)
+
+    def set_rho(self, rho: float, ratio: float) -> None:
+        self.rho, self.rho_u = rho, ratio * rho
+        den = rho * antidiagonal_counts(self.n_samples)
+        den[: self.n_meas] += self.rho_u
+        self.den = den
+
+    def split(self, x):
+        return x[: self.n_w].reshape(self.shape_w), x[self.n_w :].reshape(self.lo.shape)
+
+    def __call__(self, x):
+        """``T(x)`` and the trajectory ``z`` of that step."""
+        w, s = self.split(x)
+        j, _ = gram_svt(w, 1.0 / self.rho)
+        u = np.clip(s, self.lo, self.hi)
+        num = hankel_adjoint(self.rho * (2.0 * j - w), self.n_samples)
+        num[:, : self.n_meas] += self.q.T @ (self.rho_u * (2.0 * u - s))
+        z = num / self.den
+        dw = hankel(z) - j
+        ds = self.q @ z[:, : self.n_meas] - u
+        return np.concatenate([(w + self.alpha * dw).ravel(), (s + self.alpha * ds).ravel()]), z
+
+
+def _anderson_point(f, g, dfs, dgs):
+    """Type-II Anderson extrapolation ``f - dF gamma``, ``gamma = argmin |g - dG gamma|``."""
+    dg = np.stack(dgs, axis=1)
+    gram = dg.T @ dg
+    reg = 1e-10 * np.trace(gram) + 1e-300
+    gamma = np.linalg.solve(gram + reg * np.eye(gram.shape[0]), dg.T @ g)
+    return f - np.stack(dfs, axis=1) @ gamma
 
 
 def admm_solve(
@@ -161,8 +212,10 @@ def admm_solve(
     hi: NDArray[np.float64],
     state: AdmmState,
     options: AdmmOptions,
+    *,
+    compiled: bool = True,
 ) -> tuple[AdmmState, int, bool]:
-    """Run the ADMM from ``state``.
+    """Run the (Anderson-accelerated) ADMM from ``state``.
 
     Parameters
     ----------
@@ -175,57 +228,117 @@ def admm_solve(
         Start (cold or warm).
     options : AdmmOptions
         Settings.
+    compiled : bool
+        Use the numba kernel (:mod:`~mrisim.estimators.hankel_kernels`); the
+        numpy implementation here is the reference, and also runs when the
+        penalty adapts (``options.adapt_every > 0``).
 
     Returns
     -------
     state : AdmmState
         Final iterates.
     iterations : int
-        Iterations run.
+        Evaluations of the fixed-point map.
     converged : bool
-        Whether both residuals fell below ``options.tol``.
+        Whether the residual fell below ``options.tol``.
     """
-    z, j, lam, u, mu = state.z, state.j, state.lam, state.u, state.mu
     rho = float(state.rho)
     ratio = options.box_ratio
     alpha = options.relax
-    k, n_samples = z.shape
-    n_meas = u.shape[1]
-    counts = antidiagonal_counts(n_samples)
-    n_primal = np.sqrt(j.size + u.size)
-    n_dual = np.sqrt(z.size)
-    qt = q.T
-    converged = False
-    it = 0
-    for it in range(1, options.max_iter + 1):
-        rho_u = ratio * rho
-        # z-step: weighted anti-diagonal average of J - Lambda/rho and Q^T(u - mu/rho_u).
-        num = hankel_adjoint(rho * j - lam, n_samples)
-        num[:, :n_meas] += qt @ (rho_u * u - mu)
-        den = rho * counts
-        den[:n_meas] += rho_u
-        z = num / den
-        hz = hankel(z)
-        qz = q @ z[:, :n_meas]
-        # Over-relaxed J- and u-steps.
-        hz_r = alpha * hz + (1.0 - alpha) * j
-        qz_r = alpha * qz + (1.0 - alpha) * u
-        j_old, u_old = j, u
-        j, _ = gram_svt(hz_r + lam / rho, 1.0 / rho)
-        u = np.clip(qz_r + mu / rho_u, lo, hi)
-        lam = lam + rho * (hz_r - j)
-        mu = mu + rho_u * (qz_r - u)
-        # Residuals (RMS, scaled length units).
-        r_prim = np.sqrt(np.sum((hz - j) ** 2) + np.sum((qz - u) ** 2)) / n_primal
-        dz = hankel_adjoint(j - j_old, n_samples)
-        dz[:, :n_meas] += ratio * (qt @ (u - u_old))
-        r_dual = np.sqrt(np.sum(dz**2)) / n_dual
-        if r_prim <= options.tol and r_dual <= options.tol:
-            converged = True
-            break
+    n_samples = state.z.shape[1]
+    fmap = _Map(q, lo, hi, state.w.shape, n_samples, rho, ratio, alpha)
+    x = np.concatenate([state.w.ravel(), state.s.ravel()])
+    scale = alpha * np.sqrt(x.size)  # residual |T(x) - x| / alpha, RMS
+    if compiled and not options.adapt_every:
+        k, r, c = state.w.shape
+        x, z, it, conv = anderson_admm(
+            x,
+            np.ascontiguousarray(q),
+            np.ascontiguousarray(lo),
+            np.ascontiguousarray(hi),
+            fmap.den,
+            k,
+            r,
+            c,
+            fmap.rho,
+            fmap.rho_u,
+            alpha,
+            options.tol * scale,
+            options.max_iter,
+            options.aa_memory,
+        )
+        w, s = fmap.split(x)
+        return AdmmState(z=z, w=w, s=s, rho=rho), int(it), bool(conv)
+    f, z = fmap(x)
+    g = f - x
+    gnorm = np.linalg.norm(g)
+    it = 1
+    dfs: list[NDArray[np.float64]] = []
+    dgs: list[NDArray[np.float64]] = []
+    converged = gnorm <= options.tol * scale
+    while not converged and it < options.max_iter:
+        x_new = f
+        f_new, z_new = None, None
+        if options.aa_memory and dgs:
+            x_aa = _anderson_point(f, g, dfs, dgs)
+            f_aa, z_aa = fmap(x_aa)
+            it += 1
+            if np.linalg.norm(f_aa - x_aa) <= gnorm:
+                x_new, f_new, z_new = x_aa, f_aa, z_aa
+            else:
+                dfs.clear()
+                dgs.clear()
+        if f_new is None:
+            f_new, z_new = fmap(x_new)
+            it += 1
+        g_new = f_new - x_new
+        if options.aa_memory:
+            dfs.append(f_new - f)
+            dgs.append(g_new - g)
+            if len(dgs) > options.aa_memory:
+                dfs.pop(0)
+                dgs.pop(0)
+        x, f, g, z = x_new, f_new, g_new, z_new
+        gnorm = np.linalg.norm(g)
+        converged = gnorm <= options.tol * scale
         if options.adapt_every and it % options.adapt_every == 0 and it <= options.adapt_until:
-            if r_prim > 10.0 * r_dual:
-                rho *= 2.0
-            elif r_dual > 10.0 * r_prim:
-                rho /= 2.0
-    return AdmmState(z=z, j=j, lam=lam, u=u, mu=mu, rho=rho), it, converged
+            rho = _balanced_rho(fmap, x, f, z, ratio, rho)
+            if rho != fmap.rho:
+                x = _repenalise(fmap, x, rho, ratio)
+                f, z = fmap(x)
+                g = f - x
+                gnorm = np.linalg.norm(g)
+                dfs.clear()
+                dgs.clear()
+    w, s = fmap.split(x)
+    return AdmmState(z=z, w=w.copy(), s=s.copy(), rho=fmap.rho), it, bool(converged)
+
+
+def _balanced_rho(fmap: _Map, x, f, z, ratio: float, rho: float) -> float:
+    """Residual balancing: double or halve rho when primal and dual residuals differ 10x."""
+    w, s = fmap.split(x)
+    w1, s1 = fmap.split(f)
+    r_prim = np.linalg.norm(f - x) / fmap.alpha
+    # Dual residual: change of the split variables, mapped back to z.
+    j0, _ = gram_svt(w, 1.0 / rho)
+    j1, _ = gram_svt(w1, 1.0 / rho)
+    dz = hankel_adjoint(j1 - j0, fmap.n_samples)
+    u0, u1 = np.clip(s, fmap.lo, fmap.hi), np.clip(s1, fmap.lo, fmap.hi)
+    dz[:, : fmap.n_meas] += ratio * (fmap.q.T @ (u1 - u0))
+    r_dual = np.linalg.norm(dz)
+    if r_prim > 10.0 * r_dual:
+        return rho * 2.0
+    if r_dual > 10.0 * r_prim:
+        return rho / 2.0
+    return rho
+
+
+def _repenalise(fmap: _Map, x, rho_new: float, ratio: float):
+    """The point with the same split variables and duals under a new penalty."""
+    w, s = fmap.split(x)
+    j, _ = gram_svt(w, 1.0 / fmap.rho)
+    u = np.clip(s, fmap.lo, fmap.hi)
+    w_new = j + (fmap.rho / rho_new) * (w - j)
+    s_new = u + (fmap.rho / rho_new) * (s - u)
+    fmap.set_rho(rho_new, ratio)
+    return np.concatenate([w_new.ravel(), s_new.ravel()])

@@ -56,7 +56,7 @@ class WarmStart:
     @property
     def n_measured(self) -> int:
         """Number of measured samples the state belongs to."""
-        return int(self.admm.u.shape[1])
+        return int(self.admm.s.shape[1])
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,7 @@ def solve_window(
     *,
     warm: WarmStart | None = None,
     max_iter: int = 5000,
-    tol: float = 1e-4,
+    tol: float = 1e-6,
     feasible: bool = True,
     options: AdmmOptions | None = None,
 ) -> WindowResult:
@@ -188,8 +188,10 @@ def solve_window(
     max_iter : int
         Iteration limit.
     tol : float
-        Tolerance on the RMS primal and dual residuals, in units of the
-        median bound (``1e-4`` = a ten-thousandth of eps).
+        Tolerance on the RMS fixed-point residual of the ADMM (the primal
+        residual of its splits), in units of the median bound. The default
+        ``1e-6`` put warm-started predictions within 0.01 deg and 0.01 mm of
+        the optimum on a tracked nod (w = 30); ``1e-5`` gave 0.02 deg.
     feasible : bool
         Apply the per-sample bound rule of :func:`feasible_bounds`. Without it
         an infeasible box makes the solver run to ``max_iter`` (the result is
@@ -225,11 +227,13 @@ def solve_window(
         and warm.n_samples == n_samples
         and warm.n_measured == n_meas
         and warm.admm.z.shape[0] == red.q.shape[1]
-        and warm.admm.u.shape[0] == red.q.shape[0]
+        and warm.admm.s.shape[0] == red.q.shape[0]
     ):
         state = warm.admm.rescaled(warm.scale / scale)
     else:
-        state = initial_state(_initial_z(y, red.q, horizon) / scale, red.q, n_meas, opts.rho)
+        state = initial_state(
+            _initial_z(y, red.q, horizon) / scale, red.q, n_meas, opts.rho, opts.box_ratio
+        )
     state, iterations, converged = admm_solve(red.q, lo, hi, state, opts)
     z = state.z * scale
     if not np.all(np.isfinite(z)):  # never hand back NaN: fall back to the fits
