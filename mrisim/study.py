@@ -107,6 +107,7 @@ __all__ = [
     "noise_free_poses",
     "convergence_times",
     "run_study",
+    "format_criteria_table",
 ]
 
 # Arrival times are compared with prediction times computed in floating point.
@@ -885,8 +886,9 @@ def run_study(
         wall_s = time.perf_counter() - t_start
         summary = _summary(spec, settings, traces, rows, plots, wall_s, track_s, n_workers)
         write_json(tmp / "criteria.json", _json_safe(summary))
-        (tmp / "README_section.md").write_text(_readme_section(spec, summary))
+        (tmp / "README_section.md").write_text(_readme_section(spec, summary, out.name))
     if progress:
+        print(format_criteria_table(summary["rows"]), file=sys.stderr)
         print(
             f"[study {spec.name}] {len(jobs)} settings in {wall_s:.1f} s wall "
             f"({summary['settings_per_s']:.3f} settings/s, {n_workers} workers) -> {out}",
@@ -928,6 +930,26 @@ def _json_safe(obj: Any) -> Any:
     if isinstance(obj, np.generic):
         return _json_safe(obj.item())
     return obj
+
+
+def format_criteria_table(rows: Sequence[dict]) -> str:
+    """The criteria as a fixed-width text table, one line per trace and setting."""
+    head = (
+        f"{'trace':<10} {'estimator':<9} {'value':>6} {'crit1 mm':>9} {'crit2 mm':>9} "
+        f"{'crit2 deg':>9} {'mot. deg':>9} {'mot. mm':>8} {'conv. s':>8} {'step ms':>8}"
+    )
+    lines = [head]
+    for r in rows:
+        value = "" if r["value"] is None else _short_number(r["value"])
+        conv = r["convergence_s"]
+        conv_text = "inf" if conv is None or math.isinf(conv) else f"{conv:.2f}"
+        lines.append(
+            f"{r['trace']:<10} {r['estimator']:<9} {value:>6} {r['crit1_mae_mm']:>9.4f} "
+            f"{r['crit2_std_mm']:>9.4f} {r['crit2_std_deg']:>9.4f} "
+            f"{r['motion_rot_err_deg']:>9.3f} {r['motion_trans_err_mm']:>8.3f} "
+            f"{conv_text:>8} {r['step_median_ms']:>8.2f}"
+        )
+    return "\n".join(lines)
 
 
 def _summary(
@@ -976,7 +998,7 @@ def _summary(
     }
 
 
-def _readme_section(spec: StudySpec, summary: dict) -> str:
+def _readme_section(spec: StudySpec, summary: dict, folder: str) -> str:
     lines = [
         "## Experiment 1: parameter sensitivity (the paper's Fig. 1)",
         "",
@@ -994,7 +1016,7 @@ def _readme_section(spec: StudySpec, summary: dict) -> str:
     for name, info in summary["traces"].items():
         if info["description"]:
             lines.append(f"- `{name}`: {info['description']}")
-    lines += ["", "![trade-off](paper_fig1/tradeoff.png)".replace("paper_fig1", spec.name), ""]
+    lines += ["", f"![trade-off]({folder}/tradeoff.png)", ""]
     lines += [
         "| trace | estimator | value | crit1 (mm) | crit2 (mm) | crit2 (deg) "
         "| motion rot. err (deg) | motion transl. err (mm) | convergence (s) | step (ms) |",
@@ -1011,7 +1033,7 @@ def _readme_section(spec: StudySpec, summary: dict) -> str:
             f"| {conv_text} | {r['step_median_ms']:.2f} |"
         )
     lines += [""]
-    lines += [f"![{p}]({spec.name}/{p})" for p in summary["figures"][1:]]
+    lines += [f"![{p}]({folder}/{p})" for p in summary["figures"][1:]]
     lines += [
         "",
         f"Wall time {summary['wall_s']:.1f} s for {summary['settings']} settings "

@@ -17,9 +17,14 @@
 # span 0.2-2 s, the time scale of a head movement (1-4 s here); at the 5 ms of
 # Experiment 2 they would span only 50-500 ms and the study would cost 4x more
 # steps for the same minutes of trace.
+#
+# Cost: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
+# a step at w = 30, 10 ms at w = 100) the ten windows cost about 50 ms per
+# sample together, the UKFs about 5 ms: ~560 CPU s, under 5 minutes on 2 cores.
+# `python benchmarks/bench_study.py` measures the real figure.
 name: paper_fig1
 seed: 20240601
-duration_s: 120.0        # length of each trace (s): 6000 samples at 20 ms
+duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
 sample_period_ms: 20.0
 latency_ms: 20.0         # one period: horizon 1
 tracker:
@@ -30,23 +35,23 @@ traces:
     description: >-
       synthetic, from mrisim's motion models: six movements (nods about x,
       in-plane shakes, a tilt about y, a resettling step to a new pose), each
-      followed by 15-20 s of motion-free time
+      followed by 11-15 s of motion-free time
     motion:
-      - {type: nod, axis: x, onset_s: 6.0, duration_s: 2.0, amplitude_deg: 2.0,
+      - {type: nod, axis: x, onset_s: 5.0, duration_s: 2.0, amplitude_deg: 2.0,
          translation_mm: [0.0, 1.0, 0.5]}
-      - {type: shake, axis: z, onset_s: 24.0, duration_s: 3.0, hold_s: 1.0,
+      - {type: shake, axis: z, onset_s: 20.0, duration_s: 3.0, hold_s: 1.0,
          amplitude_deg: 1.5, translation_mm: [1.0, 0.5, 0.0]}
-      - {type: step, onset_s: 44.0, ramp_s: 1.5, rot_deg: [0.3, -0.2, 0.5],
+      - {type: step, onset_s: 37.0, ramp_s: 1.5, rot_deg: [0.3, -0.2, 0.5],
          translation_mm: [0.5, -0.8, 0.3]}
-      - {type: nod, axis: y, onset_s: 62.0, duration_s: 1.5, amplitude_deg: -2.5,
+      - {type: nod, axis: y, onset_s: 52.0, duration_s: 1.5, amplitude_deg: -2.5,
          translation_mm: [0.4, 0.0, 0.0]}
-      - {type: nod, axis: x, onset_s: 80.0, duration_s: 4.0, hold_s: 0.5,
+      - {type: nod, axis: x, onset_s: 67.0, duration_s: 4.0, hold_s: 0.5,
          amplitude_deg: -1.5, translation_mm: [0.0, -1.0, -0.6]}
-      - {type: shake, axis: [0.3, 0.2, 1.0], onset_s: 100.0, duration_s: 2.5,
+      - {type: shake, axis: [0.3, 0.2, 1.0], onset_s: 84.0, duration_s: 2.5,
          amplitude_deg: 3.0, translation_mm: [-1.2, 0.8, 0.0]}
   - name: replayed
     description: >-
-      the first 120 s of scenarios/traces/example_trace.csv replayed (PCHIP
+      the first 100 s of scenarios/traces/example_trace.csv replayed (PCHIP
       between its 10 Hz samples); SYNTHETIC (mrisim.motion.volunteer_trace),
       not a recording
     motion:
