@@ -127,16 +127,9 @@ def anderson_admm(x0, q, lo, hi, den, k, r, c, rho, rho_u, alpha, tol_abs, max_i
                 for p2 in range(n_hist):
                     a_mat[p, p2] = gram[p, p2]
                 a_mat[p, p] += reg
-                acc = 0.0
-                for i in range(n):
-                    acc += dgs[p, i] * g[i]
-                rhs[p] = acc
+            rhs[:] = dgs[:n_hist] @ g
             gamma = np.linalg.solve(a_mat, rhs)
-            for i in range(n):
-                acc = f[i]
-                for p in range(n_hist):
-                    acc -= dfs[p, i] * gamma[p]
-                x_new[i] = acc
+            x_new[:] = f - gamma @ dfs[:n_hist]
             _apply(x_new, q, lo, hi, den, k, r, c, rho, rho_u, alpha, f_aa, z_aa)
             it += 1
             acc = 0.0
@@ -160,12 +153,10 @@ def anderson_admm(x0, q, lo, hi, den, k, r, c, rho, rho_u, alpha, tol_abs, max_i
                 dgs[head, i] = (f_new[i] - x_new[i]) - g[i]
             if n_hist < mem:
                 n_hist += 1
+            dots = dgs[:n_hist] @ dgs[head]
             for p in range(n_hist):
-                acc = 0.0
-                for i in range(n):
-                    acc += dgs[p, i] * dgs[head, i]
-                gram[p, head] = acc
-                gram[head, p] = acc
+                gram[p, head] = dots[p]
+                gram[head, p] = dots[p]
             head = (head + 1) % mem
         x[:] = x_new
         f[:] = f_new
