@@ -9,6 +9,7 @@ no output folder behind.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -170,8 +171,20 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def _single_threaded_blas() -> None:
+    """Default BLAS to one thread, before numpy loads it.
+
+    The estimators work on small matrices (a 52 x 52 eigendecomposition at
+    w = 100), where threaded BLAS only adds synchronisation: on a loaded 2-core
+    machine a threaded small ``eigh`` was 100x slower. A user's own setting wins.
+    """
+    for var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mrisim`` console script; returns the exit status."""
+    _single_threaded_blas()
     args = _parser().parse_args(argv)
     commands = {
         "run": _cmd_run,
