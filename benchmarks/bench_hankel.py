@@ -6,6 +6,7 @@ h = 1. Motion: still, a nod (rotation about x) with a shift, still again.
     python benchmarks/bench_hankel.py            # w = 10, 30, 60, 100; cvxpy at w = 10
     python benchmarks/bench_hankel.py --quick    # w = 10, 30, few predictions, no cvxpy
     python benchmarks/bench_hankel.py --json     # one JSON object, nothing else
+    python benchmarks/bench_hankel.py --solver ipm   # the interior-point solver instead
 
 BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1`` unless already set):
 on this 2-core machine shared with other jobs, a threaded 52 x 52 ``eigh``
@@ -27,6 +28,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrisim.estimators.hankel import HankelEstimator, feasible_bounds  # noqa: E402
+from mrisim.estimators.hankel_window import SOLVERS  # noqa: E402
 from mrisim.tracking import TrackerConfig, simulate_tracking  # noqa: E402
 
 
@@ -65,10 +67,12 @@ def _cvxpy_ms(setup, samples, w, start):
     return (time.perf_counter() - t0) * 1e3
 
 
-def run(quick: bool) -> dict:
+def run(quick: bool, solver: str = "admm") -> dict:
     rng = np.random.default_rng(0)
     setup, samples = simulate_tracking(NodWithStillPeriods(), TrackerConfig(), 1.2, rng)
-    _time_predictions(HankelEstimator(window=6), setup, samples, 6, 2)  # compile / load kernels
+    _time_predictions(
+        HankelEstimator(window=6, solver=solver), setup, samples, 6, 2
+    )  # compile / load kernels
     sizes = [10, 30] if quick else [10, 30, 60, 100]
     out = {}
     for w in sizes:
@@ -76,9 +80,15 @@ def run(quick: bool) -> dict:
         n_cold = 2 if quick else (6 if w <= 30 else 3)
         start = max(w, 0.25 / setup.period_s)  # predictions start in the nod
         start = int(start)
-        warm_ms, iters = _time_predictions(HankelEstimator(window=w), setup, samples, start, n_warm)
+        warm_ms, iters = _time_predictions(
+            HankelEstimator(window=w, solver=solver), setup, samples, start, n_warm
+        )
         cold_ms, _ = _time_predictions(
-            HankelEstimator(window=w, warm_start=False), setup, samples, start, n_cold
+            HankelEstimator(window=w, warm_start=False, solver=solver),
+            setup,
+            samples,
+            start,
+            n_cold,
         )
         cvx = None if (quick or w > 10) else _cvxpy_ms(setup, samples, w, start)
         out[str(w)] = {
@@ -95,8 +105,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="w = 10, 30 only; few predictions")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument(
+        "--solver", choices=SOLVERS, default="admm", help="window solver (default admm)"
+    )
     args = parser.parse_args()
-    result = run(args.quick)
+    result = run(args.quick, args.solver)
     if args.json:
         print(json.dumps(result))
         return

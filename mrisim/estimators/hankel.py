@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from mrisim.estimators.base import register
 from mrisim.estimators.hankel_admm import AdmmOptions
 from mrisim.estimators.hankel_window import (
+    SOLVERS,
     WarmStart,
     WindowResult,
     feasible_bounds,
@@ -95,7 +96,10 @@ class HankelEstimator:
     max_horizon : int, optional
         Cap on the horizon h (sample periods); default ``window // 2``.
     solver : str
-        ``"admm"`` (the only solver so far).
+        ``"admm"`` (default) or ``"ipm"`` (primal-dual interior point with the
+        exact nuclear-norm Hessian; accurate to its own tolerance whatever
+        ``tol``, but dense Newton steps make it slower than the ADMM beyond
+        w = 10; see :mod:`mrisim.estimators.hankel_smooth`).
     """
 
     name = "hankel"
@@ -136,8 +140,8 @@ class HankelEstimator:
         if max_horizon is None:
             max_horizon = max(window // 2, 1)
         _positive("max_horizon", max_horizon, int)
-        if solver != "admm":
-            raise ValueError(f"solver must be 'admm', got {solver!r}")
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         self.window = window
         self.eps_sigma = float(eps_sigma)
         self.eps_mm = None if eps_mm is None else float(eps_mm)
@@ -152,6 +156,7 @@ class HankelEstimator:
             tol=float(tol),
         )
         self.warm_start = warm_start
+        self.solver = solver
         self.max_horizon = max_horizon
         self._setup: TrackerSetup | None = None
         self.iterations: list[int] = []
@@ -218,6 +223,7 @@ class HankelEstimator:
             max_iter=self.max_iter,
             tol=self.tol,
             options=self.options,
+            solver=self.solver,
         )
         self.iterations.append(result.iterations)
         self._warm = (self._n_slots, horizon, result.warm)

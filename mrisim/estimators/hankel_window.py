@@ -25,6 +25,9 @@ from scipy.linalg import solve_triangular
 
 from mrisim.estimators.hankel_admm import AdmmOptions, AdmmState, admm_solve, initial_state
 from mrisim.estimators.hankel_ops import hankel, nuclear_norm, reduce_observation
+from mrisim.estimators.hankel_smooth import ipm_solve
+
+SOLVERS = ("admm", "ipm")
 
 __all__ = ["WindowResult", "WarmStart", "solve_window", "feasible_bounds", "sample_fits"]
 
@@ -167,6 +170,7 @@ def solve_window(
     tol: float = 1e-6,
     feasible: bool = True,
     options: AdmmOptions | None = None,
+    solver: str = "admm",
 ) -> WindowResult:
     """Minimise the Hankel nuclear norm of ``B x`` over one window.
 
@@ -199,12 +203,22 @@ def solve_window(
     options : AdmmOptions, optional
         Penalty schedule and relaxation; ``max_iter`` and ``tol`` override
         its fields.
+    solver : str
+        ``"admm"`` (the default, :mod:`~mrisim.estimators.hankel_admm`) or
+        ``"ipm"``: the primal-dual interior point with the exact nuclear-norm
+        Hessian (:mod:`~mrisim.estimators.hankel_smooth`), which converges to
+        its own fixed tolerance (``tol`` and ``max_iter`` are the ADMM's),
+        always from the fits; if it fails it hands over to the ADMM (from
+        ``warm`` when given). Dense Newton steps: accurate, but slower than the ADMM beyond
+        w = 10.
 
     Returns
     -------
     WindowResult
     """
     y, b, e = _check_inputs(y, b, eps, horizon)
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     if feasible:
         e = feasible_bounds(y, b, e)
     else:
@@ -234,7 +248,19 @@ def solve_window(
         state = initial_state(
             _initial_z(y, red.q, horizon) / scale, red.q, n_meas, opts.rho, opts.box_ratio
         )
-    state, iterations, converged = admm_solve(red.q, lo, hi, state, opts)
+    iterations = 0
+    converged = False
+    if solver == "ipm":
+        # Cold start from the fits: a shifted optimum sits on the boundary, which
+        # made the interior point slower (23 iterations instead of 18 at w = 30).
+        z_ipm, iterations, converged = ipm_solve(
+            red.q, lo, hi, _initial_z(y, red.q, horizon) / scale
+        )
+        if converged and np.all(np.isfinite(z_ipm)):
+            state = initial_state(z_ipm, red.q, n_meas, opts.rho, opts.box_ratio)
+    if not converged:
+        state, it_admm, converged = admm_solve(red.q, lo, hi, state, opts)
+        iterations += it_admm
     z = state.z * scale
     if not np.all(np.isfinite(z)):  # never hand back NaN: fall back to the fits
         z = _initial_z(y, red.q, horizon)
