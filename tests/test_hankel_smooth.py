@@ -127,3 +127,29 @@ def test_unknown_solver_raises():
         HankelEstimator(solver="newton")
     with pytest.raises(ValueError, match="solver"):
         solve_window(np.zeros((4, 3)), np.eye(3), 0.1, 1, solver="newton")
+
+
+def test_rank_deficient_optimum_hands_over_to_admm_and_stays_exact():
+    """Noise-free low-order data: the optimum is rank deficient, where f is not smooth."""
+    w = 20
+    t = np.arange(w + 2, dtype=np.float64)
+    sig = np.stack([np.sin(0.3 * t) + 0.5 * np.cos(0.7 * t + 1), 0.8**t + np.sin(0.3 * t + 2)], 1)
+    res = solve_window(sig[: w + 1], np.eye(2), 1e-9, 1, tol=1e-6, max_iter=100_000, solver="ipm")
+    np.testing.assert_allclose(res.x[:, -1], sig[-1], atol=1e-6)
+    zero = solve_window(np.zeros((7, 3)), np.eye(3), 0.1, 1, solver="ipm")
+    assert np.all(np.isfinite(zero.x))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_windows_give_finite_feasible_rotations(seed):
+    rng = np.random.default_rng(100 + seed)
+    w = int(rng.choice([4, 8, 12]))
+    y, b, sigma = _tracker_window(seed + 20, w, nan_entries=int(rng.integers(0, 20)))
+    eps_scale = float(rng.uniform(0.5, 3.0))
+    res = solve_window(y, b, eps_scale * sigma, int(rng.integers(1, 4)), solver="ipm")
+    assert np.all(np.isfinite(res.x))
+    rot = Pose.from_state_vector(res.x[:, -1]).rotation
+    assert np.isclose(np.linalg.det(rot), 1.0)
+    ok = np.isfinite(y)
+    viol = np.abs(b @ res.x[:, : w + 1] - y.T).T - res.eps
+    assert viol[ok].max() <= 1e-6 * np.abs(y[ok]).max()

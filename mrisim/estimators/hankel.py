@@ -98,8 +98,8 @@ class HankelEstimator:
     solver : str
         ``"admm"`` (default) or ``"ipm"`` (primal-dual interior point with the
         exact nuclear-norm Hessian; accurate to its own tolerance whatever
-        ``tol``, but dense Newton steps make it slower than the ADMM beyond
-        w = 10; see :mod:`mrisim.estimators.hankel_smooth`).
+        ``tol``, but dense Newton steps make it 2-6x slower than the warm
+        ADMM at w = 30-100; see :mod:`mrisim.estimators.hankel_smooth`).
     """
 
     name = "hankel"

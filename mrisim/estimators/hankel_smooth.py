@@ -15,8 +15,28 @@ Hessian. With ``G = H^T H = V diag(sigma^2) V^T`` and ``S = G^{1/2}``,
 
 The first term is ``K kron I_k`` (``K_ab = sum_i (S^{-1})_{a-i, b-i}``), the
 second a negative semidefinite correction of rank at most ``c (c + 1) / 2``.
-Forming it costs ``O(n^2 c^2)`` for ``n = k L`` unknowns: fine at w <= 30,
-dominant beyond (see the benchmark).
+Forming it costs ``O(n^2 c^2)`` for ``n = k L`` unknowns (w = 100: n = 1224,
+about 55 ms for the correction, 17 ms for the Cholesky factor, on one core).
+
+Far from the optimum the Newton matrix uses ``K kron I - (1 - t) C`` with
+``t = min(1, 10 * relative stationarity residual)``: the majoriser's curvature
+(``t = 1``) stops long steps along directions where ``f`` is nearly linear
+(``f`` is homogeneous), and ``t -> 0`` restores Newton's local convergence.
+
+Where ``H`` is column-rank deficient ``f`` is not smooth; the solver then stops
+unconverged and :func:`~mrisim.estimators.hankel_window.solve_window` hands the
+window to the ADMM (in the benchmark trajectory: 1 window in 180 at w = 10,
+none at w = 30; noise-free low-order data always).
+
+Measured (``benchmarks/bench_hankel.py --solver ipm`` against the ADMM, same
+session, 2 shared cores): 13-24 Newton steps per window; warm median per
+prediction 8.6 / 71 / 471 / 2726 ms at w = 10 / 30 / 60 / 100, against the
+ADMM's 7.7 / 31 / 113 / 485 ms. Cold, it is faster than the ADMM up to w = 30
+(8.6 vs 15 ms at w = 10). Its value is as a second, independent solver that
+converges to 1e-9 whatever the ADMM's ``tol``: it agrees with the ADMM at
+``tol = 1e-8`` to 0.001 deg and 0.0015 mm, and with cvxpy, at w = 10 and 30.
+A warm start from the previous window's optimum made it slower (23 steps
+instead of 18 at w = 30), so it always starts from the per-sample fits.
 
 Everything is in the scaled units of :func:`~mrisim.estimators.hankel_window.solve_window`.
 """
@@ -32,6 +52,8 @@ from scipy.linalg import cho_factor, cho_solve
 from mrisim.estimators.hankel_ops import hankel, hankel_adjoint, hankel_shape
 
 __all__ = ["IpmOptions", "nuclear_value_grad_hess", "ipm_solve"]
+
+_RANK_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -93,13 +115,21 @@ def nuclear_value_grad_hess(
     hess : ndarray, shape (L k, L k) or None
         In sample-major order: entry ``t k + a`` is component ``a`` of sample ``t``
         (the order of ``z.T.ravel()``).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``Hankel(z)`` is column-rank deficient (smallest singular value at
+        most 1e-10 of the largest): the nuclear norm is not smooth there.
     """
     k, n_samples = z.shape
     r, c = hankel_shape(n_samples)
     h = hankel(z)
     mat = h.reshape(k * r, c)
     lam, v = np.linalg.eigh(mat.T @ mat)
-    sig = np.sqrt(np.maximum(lam, 1e-300))
+    sig = np.sqrt(np.maximum(lam, 0.0))
+    if not sig.max() > 0 or sig.min() <= _RANK_TOL * sig.max():
+        raise np.linalg.LinAlgError("the Hankel matrix is (numerically) column-rank deficient")
     s_inv = (v / sig) @ v.T
     grad = hankel_adjoint((mat @ s_inv).reshape(h.shape), n_samples)
     value = float(sig.sum())
@@ -213,7 +243,10 @@ def ipm_solve(
     it = 0
     while it < opts.max_iter:
         it += 1
-        _, grad, _ = nuclear_value_grad_hess(z, hessian=False)
+        try:
+            _, grad, _ = nuclear_value_grad_hess(z, hessian=False)
+        except np.linalg.LinAlgError:
+            break  # not smooth here: the caller hands over to the ADMM
         y = con.apply(z)
         r_d = grad - con.adjoint(l_lo - l_hi, n_samples)
         r_lo = (y - con.lo - s_lo) * mask_lo
@@ -231,6 +264,8 @@ def ipm_solve(
         # along the directions where the nuclear norm is nearly linear).
         rel = float(np.abs(r_d).max()) / g_scale
         _, _, mat = nuclear_value_grad_hess(z, majoriser_weight=min(1.0, opts.damping * rel))
+        if not np.all(np.isfinite(mat)):
+            break
         # Tiny ridge for the scaling direction (f is homogeneous: zero curvature there).
         mat[np.diag_indices(n)] += 1e-12 * (1.0 + np.trace(mat) / n)
         d = l_lo / s_lo + l_hi / s_hi

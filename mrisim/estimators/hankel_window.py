@@ -209,8 +209,8 @@ def solve_window(
         Hessian (:mod:`~mrisim.estimators.hankel_smooth`), which converges to
         its own fixed tolerance (``tol`` and ``max_iter`` are the ADMM's),
         always from the fits; if it fails it hands over to the ADMM (from
-        ``warm`` when given). Dense Newton steps: accurate, but slower than the ADMM beyond
-        w = 10.
+        ``warm`` when given). Dense Newton steps: accurate, but 2-6x slower than the ADMM
+        warm-started at w = 30-100 (comparable at w = 10).
 
     Returns
     -------
