@@ -1093,14 +1093,21 @@ def _tradeoff_figure(
 def _plot_window(data: _TraceData, span_s: float = 10.0) -> tuple[int, int, int]:
     """Indices ``(start, end_of_movement, stop)`` of a readable window.
 
-    The movement with the longest still run after it (the first such on a tie),
-    from 1 s before it to ``span_s`` after it ends (or the run's end).
+    The largest movement (peak excursion from the pose before it, mm plus deg)
+    among those followed by at least ``span_s`` of still time (all of them if
+    none is), from 1 s before it to ``span_s`` after it ends.
     """
     seg, t = data.seg, data.t_s
     if not seg.movements:
         return 0, 0, t.size
-    lengths = [b - a for a, b in seg.still_after]
-    k = int(np.argmax(lengths))
+    params = _euler_params(data.rot_true, data.d_true_mm)
+    sizes = []
+    for (m_a, _), (s_a, s_b) in zip(seg.movements, seg.still_after, strict=True):
+        before = params[max(m_a - 1, 0)]
+        size = float(np.max(np.abs(params[m_a:s_a] - before).sum(axis=1)))
+        long_enough = t[s_b - 1] - t[s_a] >= span_s - 1e-9 if s_b > s_a else False
+        sizes.append((long_enough, size))
+    k = max(range(len(sizes)), key=lambda i: sizes[i])
     (m_a, _), (s_a, s_b) = seg.movements[k], seg.still_after[k]
     start = int(np.searchsorted(t, t[m_a] - 1.0))
     stop = int(min(s_b, np.searchsorted(t, t[s_a] + span_s)))
