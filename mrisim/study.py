@@ -47,6 +47,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import multiprocessing
 import os
 import sys
 import time
@@ -71,6 +72,7 @@ from pydantic import (
 from scipy.spatial.transform import Rotation
 from tqdm import tqdm
 
+from mrisim.acquisition import SampleFeed
 from mrisim.errors import MrisimInputError
 from mrisim.estimators import build_estimator
 from mrisim.estimators.base import Estimator
@@ -110,8 +112,6 @@ __all__ = [
     "format_criteria_table",
 ]
 
-# Arrival times are compared with prediction times computed in floating point.
-_TIME_TOL_S = 1e-9
 _MAX_SAMPLES = 2_000_000
 
 #: Columns of ``criteria.csv``, in order.
@@ -469,16 +469,9 @@ def track(
     rotations = np.empty((n, 3, 3))
     translations = np.empty((n, 3))
     step_ms = np.empty(n)
-    arrivals = np.array([s.arrival_s for s in samples])
-    estimator.reset(setup)
-    nxt = 0
+    feed = SampleFeed(estimator, setup, samples)
     for k, t in enumerate(times):
-        start = time.perf_counter()
-        while nxt < len(samples) and arrivals[nxt] <= t + _TIME_TOL_S:
-            estimator.update(samples[nxt])
-            nxt += 1
-        pose = estimator.predict(float(t))
-        step_ms[k] = (time.perf_counter() - start) * 1e3
+        pose, step_ms[k] = feed.step(float(t))
         rotations[k] = pose.rotation
         translations[k] = pose.translation_mm
     return rotations, translations, step_ms
@@ -807,7 +800,9 @@ def _run_jobs(
             out[(ti, si)] = _track_setting(*args)
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawn, not fork: see mrisim.sweep (inherited native locks can deadlock a child)
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             futures = {pool.submit(_track_setting, *args): (ti, si) for ti, si, args in jobs}
             for fut in as_completed(futures):
                 out[futures[fut]] = fut.result()

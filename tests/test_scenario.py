@@ -89,3 +89,9 @@ def test_every_shipped_scenario_and_sweep_validates():
     for path in sorted((root / "sweeps").glob("*.yaml")):
         spec = load_sweep(path)
         assert (path.parent / spec.scenario).is_file()
+    from mrisim.study import load_study
+
+    studies = sorted(root.glob("studies*/*.yaml"))
+    assert len(studies) >= 2
+    for path in studies:
+        load_study(path)

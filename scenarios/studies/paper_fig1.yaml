@@ -18,13 +18,18 @@
 # Experiment 2 they would span only 50-500 ms and the study would cost 4x more
 # steps for the same minutes of trace.
 #
-# Cost: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
+# Size: this is the version `mrisim figures` runs, cut to what the current
+# Hankel solver can do in minutes: 50 s traces (2501 samples) and w = 10..60.
+# The full range (w = 10..100 over 100 s) is scenarios/studies_full/paper_fig1_full.yaml;
+# at the speed targets below it would run in minutes too.
+#
+# Cost of the full range: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
 # a step at w = 30, 10 ms at w = 100) the ten windows cost about 50 ms per
 # sample together, the UKFs about 5 ms: ~560 CPU s, under 5 minutes on 2 cores.
 # `python benchmarks/bench_study.py` measures the real figure.
 name: paper_fig1
 seed: 20240601
-duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
+duration_s: 50.0         # length of each trace (s): 2501 samples at 20 ms (see below)
 sample_period_ms: 20.0
 latency_ms: 20.0         # one period: horizon 1
 tracker:
@@ -33,9 +38,9 @@ tracker:
 traces:
   - name: episodes
     description: >-
-      synthetic, from mrisim's motion models: six movements (nods about x,
-      in-plane shakes, a tilt about y, a resettling step to a new pose), each
-      followed by 11-15 s of motion-free time
+      synthetic, from mrisim's motion models: a nod about x, an in-plane shake
+      and a resettling step to a new pose within the 50 s (the list holds six
+      movements for longer traces), each followed by 11-15 s of motion-free time
     motion:
       - {type: nod, axis: x, onset_s: 5.0, duration_s: 2.0, amplitude_deg: 2.0,
          translation_mm: [0.0, 1.0, 0.5]}
@@ -51,7 +56,7 @@ traces:
          amplitude_deg: 3.0, translation_mm: [-1.2, 0.8, 0.0]}
   - name: replayed
     description: >-
-      the first 100 s of scenarios/traces/example_trace.csv replayed (PCHIP
+      the first 50 s of scenarios/traces/example_trace.csv replayed (PCHIP
       between its 10 Hz samples); SYNTHETIC (mrisim.motion.volunteer_trace),
       not a recording
     motion:
@@ -61,7 +66,7 @@ references:
 sweeps:
   - estimator: hankel
     param: window          # w, past sample periods (even)
-    values: {range: [10, 101, 10]}
+    values: [10, 20, 30, 40, 60]
   - estimator: ukf
     param: nu              # random-walk variance per period (rad^2 and mm^2)
     values: {logspace: [-10, 0, 11]}
