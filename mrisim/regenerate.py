@@ -49,7 +49,7 @@ def regenerate(
     from mrisim.cli import write_run
     from mrisim.scenario import load_scenario
     from mrisim.simulation import run_scenario
-    from mrisim.study import run_study
+    from mrisim.study import load_study, run_study
     from mrisim.sweep import load_sweep, run_sweep
 
     timings: dict[str, float] = {}
@@ -61,6 +61,7 @@ def regenerate(
     # Validate everything first, so that a bad file fails before hours of work.
     scenarios = [load_scenario(p) for p in scenario_files]
     sweeps = [load_sweep(p) for p in sweep_files]
+    studies = [(p, load_study(p)) for p in study_files]
 
     for scenario in scenarios:
         t = time.perf_counter()
@@ -81,10 +82,10 @@ def regenerate(
             summary_path = table.with_name(f"{table.stem}_summary.json")
             summary_path.write_text(json.dumps(summary, indent=2) + "\n")
 
-    for path in study_files:
+    for path, study in studies:
         t = time.perf_counter()
-        run_study(path, workers=workers, progress=progress)
-        _stage(timings, f"study {path.stem}", t)
+        run_study(path, out_dir=results_dir / study.name, workers=workers, progress=progress)
+        _stage(timings, f"study {study.name}", t)
 
     timings["total"] = round(time.perf_counter() - t_all, 1)
     write_results_readme(results_dir, timings, throughput)
