@@ -77,6 +77,7 @@ from mrisim.errors import MrisimInputError
 from mrisim.estimators import build_estimator
 from mrisim.estimators.base import Estimator
 from mrisim.estimators.static import static_fit
+from mrisim.metrics import pose_errors
 from mrisim.motion import Motion, MotionComponent, build_motion
 from mrisim.pose import project_to_so3
 from mrisim.scenario import TrackerSpec, format_validation_error
@@ -105,7 +106,6 @@ __all__ = [
     "predicted_observations",
     "criterion1_mae",
     "criterion2_std",
-    "pose_errors",
     "noise_free_poses",
     "convergence_times",
     "run_study",
@@ -625,18 +625,6 @@ def criterion2_std(
     return float(np.mean(mm)), float(np.mean(deg))
 
 
-def pose_errors(
-    rot_true: NDArray[np.float64],
-    d_true_mm: NDArray[np.float64],
-    rot_hat: NDArray[np.float64],
-    d_hat_mm: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Per-sample rotation error (deg, angle of ``R^T R_hat``) and ``|d - d_hat|`` (mm)."""
-    rel = np.einsum("nji,njk->nik", rot_true, rot_hat)
-    rot_err = np.degrees(Rotation.from_matrix(rel).magnitude())
-    return rot_err, np.linalg.norm(d_true_mm - d_hat_mm, axis=1)
-
-
 def noise_free_poses(
     rot_true: NDArray[np.float64],
     d_true_mm: NDArray[np.float64],
@@ -759,7 +747,7 @@ def _criteria_row(
     pred = predicted_observations(rot_hat, d_hat, data.setup.observation_matrix)
     seg = data.seg
     std_mm, std_deg = criterion2_std(rot_hat, d_hat, seg.mft_segments)
-    rot_err, tr_err = pose_errors(data.rot_true, data.d_true_mm, rot_hat, d_hat)
+    rot_err, tr_err = pose_errors(rot_hat, d_hat, data.rot_true, data.d_true_mm)
     conv = convergence_times(
         data.t_s, data.rot_ref, data.d_ref_mm, rot_hat, d_hat, seg, spec.criteria
     )

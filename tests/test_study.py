@@ -299,10 +299,14 @@ def test_study_file_values_expand_and_settings_are_ordered(tmp_path):
     assert spec.latency_s == pytest.approx(0.02)
 
 
-def test_the_committed_study_file_is_valid():
-    spec = load_study(Path(__file__).parents[1] / "scenarios" / "studies" / "paper_fig1.yaml")
+def test_the_committed_study_files_are_valid():
+    root = Path(__file__).parents[1] / "scenarios"
+    spec = load_study(root / "studies" / "paper_fig1.yaml")  # what mrisim figures runs
     labels = [s.label for s in study_settings(spec)]
-    assert labels.count("hankel") == 10 and labels.count("ukf") == 11 and labels[0] == "static"
+    assert labels.count("hankel") == 5 and labels.count("ukf") == 11 and labels[0] == "static"
+    full = load_study(root / "studies_full" / "paper_fig1_full.yaml")  # w = 10..100
+    labels = [s.label for s in study_settings(full)]
+    assert labels.count("hankel") == 10 and labels.count("ukf") == 11
 
 
 @pytest.mark.parametrize(
