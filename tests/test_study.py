@@ -411,3 +411,18 @@ def test_run_study_is_atomic(tmp_path, monkeypatch):
         run_study(path, out_dir=out, workers=1, progress=False)
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "tiny.yaml"]
+
+
+def test_study_command_line(tmp_path, capsys):
+    from mrisim.cli import main
+
+    out = tmp_path / "out"
+    path = _tiny_study(tmp_path)
+    assert main(["study", str(path), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert (out / "criteria.csv").is_file() and (out / "tradeoff.png").is_file()
+    bad = _tiny_study(tmp_path, duration_s=-1.0)
+    assert main(["study", str(bad), "--out", str(tmp_path / "never"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "duration_s" in err[0]
+    assert not (tmp_path / "never").exists()
+    assert main(["study", str(path), "--workers", "0"]) == 2
