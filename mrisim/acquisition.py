@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,12 +34,12 @@ __all__ = ["AcquisitionResult", "KSpaceModel", "SampleFeed", "spoke_signal", "ac
 _TIME_TOL_S = 1e-9
 
 
-class KSpaceModel:
+class KSpaceModel(Protocol):
     """Anything with an exact ``kspace(kx, ky)`` in cycles/mm (a phantom)."""
 
     def kspace(self, kx: NDArray[np.float64], ky: NDArray[np.float64]) -> NDArray[np.complex128]:
         """Complex k-space values at the given coordinates."""
-        raise NotImplementedError
+        ...
 
 
 @dataclass(frozen=True)

@@ -14,9 +14,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from mrisim import __version__
 from mrisim.errors import MrisimInputError
+
+if TYPE_CHECKING:  # the simulation stack is imported lazily, after the BLAS set-up
+    from mrisim.simulation import RunResult
 
 __all__ = ["main", "write_run"]
 
@@ -54,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def write_run(run, out_dir: Path) -> None:  # noqa: ANN001 - RunResult, imported lazily
+def write_run(run: RunResult, out_dir: Path) -> None:
     """Write ``results.h5``, ``metrics.json``, ``comparison.png`` and ``poses.png``.
 
     Atomic: the folder appears complete or not at all.
