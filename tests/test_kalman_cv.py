@@ -8,6 +8,7 @@ trajectories.
 
 import numpy as np
 import pytest
+from estimator_checks import assert_valid_rotations, run
 from scipy.linalg import expm, solve_discrete_are
 from scipy.spatial.transform import Rotation
 
@@ -53,23 +54,6 @@ class Turn:
         axis = np.array([0.3, 0.2, 0.93]) / np.linalg.norm([0.3, 0.2, 0.93])
         rot = Rotation.from_rotvec(np.outer(np.radians(20.0) * frac, axis)).as_matrix()
         return rot.reshape(-1, 3, 3), np.outer(frac, [3.0, -2.0, 1.0])
-
-
-def run(est, setup, samples, horizon=1):
-    """Feed all samples; return the poses predicted ``horizon`` periods after each one."""
-    est.reset(setup)
-    poses = []
-    for s in samples:
-        est.update(s)
-        poses.append(est.predict(s.t_s + horizon * PERIOD_S))
-    return poses
-
-
-def assert_valid_rotations(poses):
-    for p in poses:
-        assert np.all(np.isfinite(p.rotation)) and np.all(np.isfinite(p.translation_mm))
-        assert np.allclose(p.rotation.T @ p.rotation, np.eye(3), atol=1e-9)
-        assert np.isclose(np.linalg.det(p.rotation), 1.0)
 
 
 def test_registered_and_validated():

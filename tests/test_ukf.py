@@ -7,6 +7,7 @@ differences of scipy rotations, and the static fits.
 
 import numpy as np
 import pytest
+from estimator_checks import assert_valid_rotations, run
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
@@ -54,23 +55,6 @@ class RandomWalk:
     def rotations_translations(self, t_s):
         k = np.rint(np.asarray(t_s) / PERIOD_S).astype(int)
         return self.rot[k], self.d[k]
-
-
-def run(est, setup, samples, horizon=1):
-    """Feed all samples; return the poses predicted ``horizon`` periods after each one."""
-    est.reset(setup)
-    poses = []
-    for s in samples:
-        est.update(s)
-        poses.append(est.predict(s.t_s + horizon * PERIOD_S))
-    return poses
-
-
-def assert_valid_rotations(poses):
-    for p in poses:
-        assert np.all(np.isfinite(p.rotation)) and np.all(np.isfinite(p.translation_mm))
-        assert np.allclose(p.rotation.T @ p.rotation, np.eye(3), atol=1e-9)
-        assert np.isclose(np.linalg.det(p.rotation), 1.0)
 
 
 def test_registered_and_validated():
