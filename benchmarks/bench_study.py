@@ -7,8 +7,10 @@ Usage::
 
 Every setting of the study runs (through :func:`mrisim.study.track`, the same
 feeding rule as the study) over the first ``--seconds`` of the study's first
-trace, which includes a movement for the committed study. The table gives the
-median and 95th-percentile step (one ``update`` plus one ``predict``, ms) and
+trace, which includes a movement for the committed study, predicting at the
+study's times (every ``predict_every``-th sample). The table gives the
+median and 95th-percentile step (one ``predict`` and the ``update`` calls
+since the previous one, ms) and
 the extrapolated CPU time of the full study (all traces, all samples); the
 last line divides it by the cores to estimate the wall time.
 """
@@ -49,13 +51,17 @@ def main(argv: list[str] | None = None) -> dict:
     n_full = data.t_s.size * len(spec.traces)
     rows = []
     if not args.json:
-        print(f"{args.study.name}: {n} samples timed per setting; the full study has {n_full}")
+        print(
+            f"{args.study.name}: {n} samples timed per setting (predicting at one in "
+            f"{spec.predict_every}); the full study has {n_full}"
+        )
         print(f"{'estimator':<10} {'value':>7} {'median ms':>10} {'p95 ms':>8} {'full CPU s':>11}")
     for s in study_settings(spec):
         if args.only and s.label not in args.only:
             continue
         t0 = time.perf_counter()
-        _, _, step_ms = track(build_estimator(s.kind, s.params), data.setup, samples, data.t_s[:n])
+        times = data.t_s[:n][:: spec.predict_every]
+        _, _, step_ms = track(build_estimator(s.kind, s.params), data.setup, samples, times)
         wall = time.perf_counter() - t0
         rows.append(
             {

@@ -34,7 +34,13 @@ excluding the first ``settle_s`` after each movement ends and everything before
 Estimators are fed by :func:`track`, with the acquisition loop's rule: before
 ``predict(t)`` an estimator gets every sample whose arrival time is not after
 ``t`` (with 1e-9 s of tolerance). The prediction times are the sample times,
-so with the default latency of one period the horizon is one sample.
+so with the default latency of one period the horizon is one sample. With
+``predict_every: n`` (default 1) only every n-th sample time is predicted and
+scored (:func:`subsample_trace`): the estimators still get every sample, so
+each prediction is what it would have been in a per-sample run except for the
+warm start (a window solver starts from a state n samples old). The criteria
+are means over time, estimated from a systematic 1-in-n sample of it; the
+convergence time is resolved to n periods.
 
 Settings run in local worker processes (:class:`~concurrent.futures.ProcessPoolExecutor`,
 as :mod:`mrisim.sweep`). :func:`run_study` writes ``criteria.csv``,
@@ -172,6 +178,9 @@ class StudySweep(_Strict):
     param: str = Field(min_length=1, description="constructor keyword that is swept")
     values: list[int | float] = Field(min_length=1, description="the swept values")
     params: dict[str, Any] = Field(default_factory=dict, description="fixed extra keywords")
+    predict_every: int | None = Field(
+        None, ge=1, description="this sweep's prediction stride; default the study's"
+    )
 
     @field_validator("values", mode="before")
     @classmethod
@@ -249,6 +258,11 @@ class StudySpec(_Strict):
         default_factory=dict, description="sweep label -> values plotted against time"
     )
     criteria: CriteriaSpec = CriteriaSpec()
+    predict_every: int = Field(
+        1,
+        ge=1,
+        description="predict and score every n-th sample time (the estimators get every sample)",
+    )
     output: str | None = Field(None, description="output folder, relative to the study file")
     base_dir: Path | None = Field(None, exclude=True)
     source: str | None = Field(None, exclude=True)
@@ -392,6 +406,8 @@ class Setting:
         All constructor keywords (fixed ones and the swept one).
     where : str
         Field of the study file, for messages.
+    predict_every : int
+        Predict and score at every n-th sample time.
     """
 
     label: str
@@ -400,6 +416,7 @@ class Setting:
     value: int | float | None
     params: dict[str, Any]
     where: str
+    predict_every: int = 1
 
     @property
     def value_text(self) -> str:
@@ -419,15 +436,17 @@ def _short_number(value: float) -> str:
 
 def study_settings(spec: StudySpec) -> list[Setting]:
     """The references, then every sweep's values in order."""
+    every = spec.predict_every
     out = [
-        Setting(r.label, r.estimator, "", None, dict(r.params), f"references[{i}]")
+        Setting(r.label, r.estimator, "", None, dict(r.params), f"references[{i}]", every)
         for i, r in enumerate(spec.references)
     ]
     for i, s in enumerate(spec.sweeps):
+        s_every = every if s.predict_every is None else s.predict_every
         for j, v in enumerate(s.values):
             params = {**s.params, s.param: v}
             where = f"sweeps[{i}].values[{j}]"
-            out.append(Setting(s.label, s.estimator, s.param, v, params, where))
+            out.append(Setting(s.label, s.estimator, s.param, v, params, where, s_every))
     return out
 
 
@@ -478,7 +497,12 @@ def track(
 
 
 def _track_setting(
-    kind: str, params: dict[str, Any], setup: TrackerSetup, t_s: NDArray, y: NDArray
+    kind: str,
+    params: dict[str, Any],
+    setup: TrackerSetup,
+    t_s: NDArray,
+    y: NDArray,
+    times_s: NDArray,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """Worker: rebuild the samples and track one setting (runs in a subprocess)."""
     samples = [
@@ -486,7 +510,7 @@ def _track_setting(
         for i, t in enumerate(t_s)
     ]
     estimator = build_estimator(kind, params)
-    return track(estimator, setup, samples, t_s)
+    return track(estimator, setup, samples, times_s)
 
 
 # --------------------------------------------------------------------------- criteria
@@ -562,16 +586,21 @@ def segment_motion(
         if t[b - 1] - t[a] < criteria.min_still_s - 1e-9:
             still[a:b] = False
     moving = ~still
-    movements = _runs(moving)
-    still_after = []
-    for _, stop in movements:
-        nxt = np.flatnonzero(moving[stop:])
-        still_after.append((stop, stop + int(nxt[0]) if nxt.size else n))
     # time since the last moving sample (inf before the first movement)
     last_moving_t = np.where(moving, t, -np.inf)
     last_moving_t = np.maximum.accumulate(last_moving_t)
     since = t - last_moving_t
     mft = still & (since >= criteria.settle_s - 1e-9) & (t >= criteria.warmup_s - 1e-9)
+    return _segmentation(moving, mft)
+
+
+def _segmentation(moving: NDArray[np.bool_], mft: NDArray[np.bool_]) -> Segmentation:
+    """The runs of a moving mask and an MFT mask."""
+    movements = _runs(moving)
+    still_after = []
+    for _, stop in movements:
+        nxt = np.flatnonzero(moving[stop:])
+        still_after.append((stop, stop + int(nxt[0]) if nxt.size else moving.size))
     return Segmentation(moving, mft, movements, still_after, _runs(mft))
 
 
@@ -739,6 +768,29 @@ def _simulate_trace(spec: StudySpec, index: int, rng: np.random.Generator) -> _T
     return _TraceData(trace, motion, config, setup, t_s, y, rot, d, rot_ref, d_ref, seg)
 
 
+def subsample_trace(data: _TraceData, every: int) -> _TraceData:
+    """Every ``every``-th sample of a trace, with its segmentation sliced alike.
+
+    The masks (moving, MFT) are those of the full trace, taken at the kept
+    samples, so a sample is in the MFT of the subsampled trace exactly when it
+    is in the full one's.
+    """
+    if every == 1:
+        return data
+    sl = slice(None, None, every)
+    seg = _segmentation(data.seg.moving[sl], data.seg.mft[sl])
+    return replace(
+        data,
+        t_s=data.t_s[sl],
+        y=data.y[sl],
+        rot_true=data.rot_true[sl],
+        d_true_mm=data.d_true_mm[sl],
+        rot_ref=data.rot_ref[sl],
+        d_ref_mm=data.d_ref_mm[sl],
+        seg=seg,
+    )
+
+
 def _criteria_row(
     data: _TraceData, setting: Setting, result: tuple[NDArray, NDArray, NDArray], spec: StudySpec
 ) -> dict[str, Any]:
@@ -771,6 +823,8 @@ def _criteria_row(
         "convergence_each_s": conv,
         "mft_rot_err_deg": float(rot_err[seg.mft].mean()) if seg.mft.any() else math.nan,
         "mft_trans_err_mm": float(tr_err[seg.mft].mean()) if seg.mft.any() else math.nan,
+        "predict_every": setting.predict_every,
+        "n_scored": int(data.t_s.size),
     }
 
 
@@ -847,8 +901,10 @@ def run_study(
     seeds = np.random.SeedSequence(spec.seed).spawn(len(spec.traces))
     rngs = [np.random.default_rng(s) for s in seeds]
     traces = [_simulate_trace(spec, i, rng) for i, rng in enumerate(rngs)]
+    strides = sorted({st.predict_every for st in settings})
+    scored = [{n: subsample_trace(tr, n) for n in strides} for tr in traces]
     jobs = [
-        (ti, si, (st.kind, st.params, tr.setup, tr.t_s, tr.y))
+        (ti, si, (st.kind, st.params, tr.setup, tr.t_s, tr.y, scored[ti][st.predict_every].t_s))
         for ti, tr in enumerate(traces)
         for si, st in enumerate(settings)
     ]
@@ -858,14 +914,14 @@ def run_study(
     results = _run_jobs(jobs, n_workers, progress)
     track_s = time.perf_counter() - t_track
     rows = [
-        _criteria_row(tr, st, results[(ti, si)], spec)
-        for ti, tr in enumerate(traces)
+        _criteria_row(scored[ti][st.predict_every], st, results[(ti, si)], spec)
+        for ti in range(len(traces))
         for si, st in enumerate(settings)
     ]
     with atomic_output_dir(out) as tmp:
         _write_csv(tmp / "criteria.csv", rows)
         _tradeoff_figure(tmp / "tradeoff.png", spec, settings, rows)
-        plots = _tracking_figures(tmp, spec, settings, traces, results, rows)
+        plots = _tracking_figures(tmp, spec, settings, scored, results, rows)
         wall_s = time.perf_counter() - t_start
         summary = _summary(spec, settings, traces, rows, plots, wall_s, track_s, n_workers)
         write_json(tmp / "criteria.json", _json_safe(summary))
@@ -996,6 +1052,20 @@ def _readme_section(spec: StudySpec, summary: dict, folder: str) -> str:
         f"{spec.criteria.convergence_tol_deg:g} deg of the noise-free tracker's pose.",
         "",
     ]
+    strided: dict[int, list[str]] = {}
+    for r in summary["rows"]:
+        if r["predict_every"] > 1 and r["estimator"] not in strided.get(r["predict_every"], []):
+            strided.setdefault(r["predict_every"], []).append(r["estimator"])
+    for every, labels in sorted(strided.items()):
+        lines += [
+            f"{', '.join(labels)}: predicted and scored at one sample in {every} "
+            f"({every * spec.sample_period_ms:g} ms apart; `predict_every`). The "
+            "estimators get every sample; the criteria are estimated from a 1-in-"
+            f"{every} sample of the time, the convergence time is resolved to "
+            f"{every * spec.sample_period_ms:g} ms and its moving average holds {every}x "
+            "fewer estimates; a step is one prediction plus the updates since the previous one.",
+            "",
+        ]
     for name, info in summary["traces"].items():
         if info["description"]:
             lines.append(f"- `{name}`: {info['description']}")
@@ -1101,17 +1171,19 @@ def _tracking_figures(
     out: Path,
     spec: StudySpec,
     settings: list[Setting],
-    traces: list[_TraceData],
+    traces: list[dict[int, _TraceData]],
     results: dict,
     rows: list[dict],
 ) -> list[str]:
+    """One figure per trace and plotted sweep; ``traces[i][n]`` is trace i scored 1 in n."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     written = []
-    for ti, data in enumerate(traces):
+    for ti, by_stride in enumerate(traces):
+        data = by_stride[min(by_stride)]  # the finest sampling of the trace
         start, end_i, stop = _plot_window(data)
         sl = slice(start, stop)
         t = data.t_s[sl]
@@ -1136,15 +1208,18 @@ def _tracking_figures(
             )
             for r_i, si in enumerate(picks):
                 rot_hat, d_hat, _ = results[(ti, si)]
-                est = _euler_params(rot_hat[sl], d_hat[sl])
+                own = by_stride[settings[si].predict_every]
+                own_sl = _time_slice(own.t_s, t[0], t[-1])
+                t_est = own.t_s[own_sl]
+                est = _euler_params(rot_hat[own_sl], d_hat[own_sl])
                 row = rows[ti * len(settings) + si]  # rows are traces x settings, in order
-                conv = _conv_after(row, data, end_i)
+                conv = _conv_after(row, own, data.t_s[min(end_i, data.t_s.size - 1)])
                 for c_i, axis in enumerate([tr_axis, rot_axis]):
                     ax = axes[r_i, c_i]
                     ax.plot(t, meas[:, axis], ".", ms=2, color="0.6", label="static fit of y(t)")
                     ax.plot(t, truth[:, axis], "k-", lw=1.2, label="truth")
                     ax.plot(
-                        t,
+                        t_est,
                         est[:, axis],
                         "-",
                         lw=1.2,
@@ -1178,12 +1253,27 @@ def _tracking_figures(
     return written
 
 
-def _conv_after(row: dict, data: _TraceData, end_i: int) -> float | None:
-    """This setting's convergence time after the movement that ends at ``end_i``."""
+def _time_slice(t_s: NDArray, first_s: float, last_s: float) -> slice:
+    """The samples of ``t_s`` in ``[first_s, last_s]``."""
+    a = int(np.searchsorted(t_s, first_s - 1e-9))
+    return slice(a, int(np.searchsorted(t_s, last_s + 1e-9)))
+
+
+def _conv_after(row: dict, data: _TraceData, end_s: float) -> float | None:
+    """This setting's convergence time after the movement that ends at ``end_s``.
+
+    ``data`` is the trace as the setting was scored; its still run after the
+    movement starts at the first scored sample from ``end_s`` on.
+    """
     for k, (a, _) in enumerate(data.seg.still_after):
-        if a == end_i:
+        if k < len(row["convergence_each_s"]) and abs(data.t_s[a] - end_s) < _stride_s(data):
             return row["convergence_each_s"][k]
     return None
+
+
+def _stride_s(data: _TraceData) -> float:
+    """Time between scored samples (s)."""
+    return float(np.median(np.diff(data.t_s))) if data.t_s.size > 1 else math.inf
 
 
 def _euler_params(rot: NDArray, d_mm: NDArray) -> NDArray:

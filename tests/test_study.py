@@ -34,6 +34,7 @@ from mrisim.study import (
     run_study,
     segment_motion,
     study_settings,
+    subsample_trace,
     track,
 )
 from mrisim.tracking import TrackerConfig, TrackerSample, TrackerSetup, simulate_tracking
@@ -393,6 +394,71 @@ def test_run_study_writes_tables_and_figures(tmp_path):
     data = json.loads((out / "criteria.json").read_text())
     assert data["settings"] == 3 and data["traces"]["nod"]["movements_s"][0][0] == 4.0
     assert summary["study"] == "tiny" and summary["settings_per_s"] > 0
+
+
+def _tiny_trace(tmp_path: Path):
+    spec = load_study(_tiny_study(tmp_path))
+    rng = np.random.default_rng(np.random.SeedSequence(spec.seed).spawn(1)[0])
+    return spec, study._simulate_trace(spec, 0, rng)
+
+
+def test_subsample_trace_keeps_the_full_traces_masks(tmp_path):
+    _, data = _tiny_trace(tmp_path)
+    sub = subsample_trace(data, 4)
+    assert subsample_trace(data, 1) is data
+    np.testing.assert_array_equal(sub.t_s, data.t_s[::4])
+    np.testing.assert_array_equal(sub.y, data.y[::4])
+    np.testing.assert_array_equal(sub.seg.mft, data.seg.mft[::4])
+    np.testing.assert_array_equal(sub.seg.moving, data.seg.moving[::4])
+    # the one nod (4-5 s) is still one movement, starting at the first kept moving sample
+    assert len(sub.seg.movements) == len(data.seg.movements) == 1
+    (a, b), (a_full, b_full) = sub.seg.movements[0], data.seg.movements[0]
+    assert 4 * a >= a_full and 4 * (a - 1) < a_full and 4 * (b - 1) < b_full
+    assert sub.seg.still_after[0] == (b, sub.t_s.size)
+    assert sum(e - s for s, e in sub.seg.mft_segments) == int(sub.seg.mft.sum())
+
+
+def test_predict_every_predicts_at_the_kept_times_from_every_sample(tmp_path):
+    spec, data = _tiny_trace(tmp_path)
+    samples = [
+        TrackerSample(float(t), float(t + data.setup.latency_s), data.y[i])
+        for i, t in enumerate(data.t_s)
+    ]
+    # static and the UKF keep no solver state across predictions: a 1-in-3
+    # prediction is the every-sample prediction at the same time
+    for kind, params in [("static", {}), ("ukf", {"nu": 1e-4})]:
+        full = track(build_estimator(kind, params), data.setup, samples, data.t_s)
+        every3 = track(build_estimator(kind, params), data.setup, samples, data.t_s[::3])
+        np.testing.assert_allclose(every3[0], full[0][::3], atol=1e-12)
+        np.testing.assert_allclose(every3[1], full[1][::3], atol=1e-12)
+    out = tmp_path / "out"
+    summary = run_study(
+        _tiny_study(tmp_path, predict_every=3), out_dir=out, workers=1, progress=False
+    )
+    rot, d, _ = track(build_estimator("static", {}), data.setup, samples, data.t_s)
+    rows = 3 * data.setup.n_points  # criterion 1 is over the point rows
+    pred = predicted_observations(rot, d, data.setup.observation_matrix)[::3, :rows]
+    hand = criterion1_mae(pred, data.y[::3, :rows], data.seg.mft[::3])
+    static = next(r for r in summary["rows"] if r["estimator"] == "static")
+    assert static["crit1_mae_mm"] == pytest.approx(hand, rel=1e-12)
+    assert static["predict_every"] == 3 and static["n_scored"] == data.t_s[::3].size
+    assert (
+        "static, ukf: predicted and scored at one sample in 3 (60 ms apart"
+        in (out / "README_section.md").read_text()
+    )
+
+
+def test_a_sweep_can_predict_less_often_than_the_references(tmp_path):
+    sweeps = [{"estimator": "ukf", "param": "nu", "values": [1e-6, 1e-2], "predict_every": 4}]
+    path = _tiny_study(tmp_path, sweeps=sweeps)
+    spec = load_study(path)
+    assert [s.predict_every for s in study_settings(spec)] == [1, 4, 4]
+    out = tmp_path / "out"
+    summary = run_study(path, out_dir=out, workers=1, progress=False)
+    n = summary["traces"]["nod"]["n_samples"]
+    assert [r["n_scored"] for r in summary["rows"]] == [n, len(range(0, n, 4)), len(range(0, n, 4))]
+    assert (out / "tracking_nod_ukf.png").stat().st_size > 0
+    assert "ukf: predicted and scored at one sample in 4" in (out / "README_section.md").read_text()
 
 
 def test_run_study_is_atomic(tmp_path, monkeypatch):
