@@ -176,7 +176,7 @@ def write_results_readme(
         lines += ["DISCUSSION_FIG2", ""]
     fig1 = results_dir / "paper_fig1"
     if (fig1 / "README_section.md").exists():
-        lines += [(fig1 / "README_section.md").read_text().strip(), ""]
+        lines += [(fig1 / "README_section.md").read_text().strip(), "", "DISCUSSION_FIG1", ""]
     for path in sorted(results_dir.glob("*/metrics.json")):
         if path.parent.name == "paper_fig2":
             continue
@@ -199,6 +199,9 @@ def write_results_readme(
             + " (local worker processes on this 2-core machine).",
         ]
     text = "\n".join(lines) + "\n"
-    discussion = results_dir / "paper_fig2_discussion.md"
-    body = discussion.read_text().strip() if discussion.exists() else ""
-    (results_dir / "README.md").write_text(text.replace("DISCUSSION_FIG2", body))
+    # Hand-written discussions (results/paper_figN_discussion.md) go under their experiment.
+    for name in ("paper_fig2", "paper_fig1"):
+        discussion = results_dir / f"{name}_discussion.md"
+        body = discussion.read_text().strip() if discussion.exists() else ""
+        text = text.replace(f"DISCUSSION_{name.upper().removeprefix('PAPER_')}\n", body + "\n")
+    (results_dir / "README.md").write_text(text)

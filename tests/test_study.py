@@ -303,11 +303,17 @@ def test_study_file_values_expand_and_settings_are_ordered(tmp_path):
 def test_the_committed_study_files_are_valid():
     root = Path(__file__).parents[1] / "scenarios"
     spec = load_study(root / "studies" / "paper_fig1.yaml")  # what mrisim figures runs
-    labels = [s.label for s in study_settings(spec)]
-    assert labels.count("hankel") == 5 and labels.count("ukf") == 11 and labels[0] == "static"
-    full = load_study(root / "studies_full" / "paper_fig1_full.yaml")  # w = 10..100
-    labels = [s.label for s in study_settings(full)]
-    assert labels.count("hankel") == 10 and labels.count("ukf") == 11
+    settings = study_settings(spec)
+    hankel = [s for s in settings if s.label == "hankel"]
+    assert [s.value for s in hankel] == [10, 20, 30, 40, 50, 60, 80, 100]
+    assert {s.predict_every for s in hankel} == {10}
+    assert {s.predict_every for s in settings if s.label != "hankel"} == {1}
+    assert [s.label for s in settings].count("ukf") == 11 and settings[0].label == "static"
+    full = load_study(root / "studies_full" / "paper_fig1_full.yaml")  # every sample
+    settings = study_settings(full)
+    assert [s.value for s in settings if s.label == "hankel"] == list(range(10, 101, 10))
+    assert {s.predict_every for s in settings} == {1}
+    assert full.duration_s == spec.duration_s == 100.0
 
 
 @pytest.mark.parametrize(

@@ -1,11 +1,12 @@
 # Experiment 1 of the paper (its Fig. 1): how the Hankel window w and the UKF's
 # random-walk variance nu trade prediction error against jitter in the
 # motion-free time (MFT). Tracking only, no imaging: `mrisim study` (run_study).
+# This is the version `mrisim figures` runs: w = 10..100 over two 100 s traces.
 #
 # The paper used a real electromagnetic-tracker recording of a volunteer told
 # when to move. We have no such recording. Two stand-ins:
 # - `episodes`: movements from mrisim's motion models, written out below, each
-#   followed by 15-20 s of MFT;
+#   followed by 11-15 s of MFT;
 # - `replayed`: scenarios/traces/example_trace.csv through the `replay`
 #   component. That trace is SYNTHETIC too (mrisim.motion.volunteer_trace, see
 #   scenarios/traces/README.md), not a recording: it exercises the CSV path a
@@ -18,18 +19,22 @@
 # Experiment 2 they would span only 50-500 ms and the study would cost 4x more
 # steps for the same minutes of trace.
 #
-# Size: this is the version `mrisim figures` runs, cut to what the current
-# Hankel solver can do in minutes: 50 s traces (2501 samples) and w = 10..60.
-# The full range (w = 10..100 over 100 s) is scenarios/studies_full/paper_fig1_full.yaml;
-# at the speed targets below it would run in minutes too.
+# Scoring: the Hankel sweep predicts at one sample in 10 (every 200 ms;
+# `predict_every`), while every estimator is fed every sample; static and the
+# UKFs predict at every sample. The criteria are time means, and a 1-in-10
+# systematic sample of the time estimates them: on the 50 s, w = 10..60
+# version of this study, every-sample and 1-in-10 scoring agreed to within
+# 0.002 mm on criterion 1 and 0.004 mm on criterion 2 for every window (see
+# results/README.md). The convergence time is then resolved to 200 ms. Why:
+# the Hankel solver takes 0.2-0.4 s a prediction at w = 100 (issue 3's speed
+# targets are not met), so predicting at every sample would take hours;
+# scenarios/studies_full/paper_fig1_full.yaml is that every-sample version.
 #
-# Cost of the full range: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
-# a step at w = 30, 10 ms at w = 100) the ten windows cost about 50 ms per
-# sample together, the UKFs about 5 ms: ~560 CPU s, under 5 minutes on 2 cores.
-# `python benchmarks/bench_study.py` measures the real figure.
+# Cost: 20 settings x 2 traces x 5001 samples, the 8 windows scored at 501 of
+# them. `python benchmarks/bench_study.py` estimates it before a run.
 name: paper_fig1
 seed: 20240601
-duration_s: 50.0         # length of each trace (s): 2501 samples at 20 ms (see below)
+duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
 sample_period_ms: 20.0
 latency_ms: 20.0         # one period: horizon 1
 tracker:
@@ -38,9 +43,9 @@ tracker:
 traces:
   - name: episodes
     description: >-
-      synthetic, from mrisim's motion models: a nod about x, an in-plane shake
-      and a resettling step to a new pose within the 50 s (the list holds six
-      movements for longer traces), each followed by 11-15 s of motion-free time
+      synthetic, from mrisim's motion models: six movements (nods about x,
+      in-plane shakes, a tilt about y, a resettling step to a new pose), each
+      followed by 11-15 s of motion-free time
     motion:
       - {type: nod, axis: x, onset_s: 5.0, duration_s: 2.0, amplitude_deg: 2.0,
          translation_mm: [0.0, 1.0, 0.5]}
@@ -56,7 +61,7 @@ traces:
          amplitude_deg: 3.0, translation_mm: [-1.2, 0.8, 0.0]}
   - name: replayed
     description: >-
-      the first 50 s of scenarios/traces/example_trace.csv replayed (PCHIP
+      the first 100 s of scenarios/traces/example_trace.csv replayed (PCHIP
       between its 10 Hz samples); SYNTHETIC (mrisim.motion.volunteer_trace),
       not a recording
     motion:
@@ -66,12 +71,13 @@ references:
 sweeps:
   - estimator: hankel
     param: window          # w, past sample periods (even)
-    values: [10, 20, 30, 40, 60]
+    values: [10, 20, 30, 40, 50, 60, 80, 100]
+    predict_every: 10      # one prediction per 200 ms: see "Scoring" above
   - estimator: ukf
     param: nu              # random-walk variance per period (rad^2 and mm^2)
     values: {logspace: [-10, 0, 11]}
 tracking_plots:
-  hankel: [10, 60]
+  hankel: [10, 100]
   ukf: [1.0e-8, 1.0e-2]
 criteria:
   still_deg_per_s: 0.01    # true speeds below these count as still

@@ -1,7 +1,9 @@
-# The FULL-RANGE version of scenarios/studies/paper_fig1.yaml (w = 10..100 over
-# 100 s traces), as the issue asks. It is not run by `mrisim figures`: with the
-# current Hankel solver (about 0.3-0.5 s a prediction at w = 100) it takes
-# hours on 2 cores. Run it with `mrisim study scenarios/studies_full/paper_fig1_full.yaml`.
+# The EVERY-SAMPLE version of scenarios/studies/paper_fig1.yaml: all ten
+# windows w = 10, 20, ..., 100, every estimator predicting and scored at every
+# sample (that file scores its Hankel sweep at one sample in 10). It is not run
+# by `mrisim figures`: with the current Hankel solver (0.2-0.5 s a prediction
+# at w = 100) it takes hours on 2 cores. Run it with
+# `mrisim study scenarios/studies_full/paper_fig1_full.yaml`.
 #
 # Experiment 1 of the paper (its Fig. 1): how the Hankel window w and the UKF's
 # random-walk variance nu trade prediction error against jitter in the
@@ -24,9 +26,11 @@
 # steps for the same minutes of trace.
 #
 # Cost: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
-# a step at w = 30, 10 ms at w = 100) the ten windows cost about 50 ms per
-# sample together, the UKFs about 5 ms: ~560 CPU s, under 5 minutes on 2 cores.
-# `python benchmarks/bench_study.py` measures the real figure.
+# a step at w = 30, 10 ms at w = 100) the ten windows would cost about 50 ms
+# per sample together, the UKFs about 5 ms: ~560 CPU s. With the current solver
+# about 1.5 s per sample: ~4 CPU hours.
+# `python benchmarks/bench_study.py --study scenarios/studies_full/paper_fig1_full.yaml`
+# measures the real figure.
 name: paper_fig1_full
 seed: 20240601
 duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
