@@ -8,8 +8,9 @@ At the newest arrived sample t, with window w and horizon h, it solves
 and predicts ``R(t+h)`` (projected to SO(3)) and ``d(t+h)`` from
 ``xhat(t+h)``. The future samples are free, so minimising the rank surrogate
 inpaints them. See :mod:`mrisim.estimators.hankel_window` for the bound rule
-that keeps every window feasible, and :mod:`mrisim.estimators.hankel_admm` for
-the solver.
+that keeps every window feasible, :mod:`mrisim.estimators.hankel_active` for
+the default solver (active-set Newton, warm-started) and
+:mod:`mrisim.estimators.hankel_admm` for the ADMM it falls back to.
 
 Horizon: ``h = round((t_s - t_newest) / period_s)``. With the default timing
 (period = latency = one spoke) h = 1, as in the paper. When ``h <= 0`` (the
@@ -96,10 +97,13 @@ class HankelEstimator:
     max_horizon : int, optional
         Cap on the horizon h (sample periods); default ``window // 2``.
     solver : str
-        ``"admm"`` (default) or ``"ipm"`` (primal-dual interior point with the
-        exact nuclear-norm Hessian; accurate to its own tolerance whatever
-        ``tol``, but dense Newton steps make it 2-6x slower than the warm
-        ADMM at w = 30-100; see :mod:`mrisim.estimators.hankel_smooth`).
+        ``"active"`` (default): the active-set Newton solver, warm-started
+        from the previous window and solved to a KKT point
+        (:mod:`mrisim.estimators.hankel_active`; ``max_iter``, ``tol`` and the
+        penalties then only matter when it hands a window to the ADMM);
+        ``"admm"``: the ADMM to ``tol``; ``"ipm"``: the primal-dual interior
+        point with the dense nuclear-norm Hessian, slow beyond w = 10
+        (:mod:`mrisim.estimators.hankel_smooth`).
     """
 
     name = "hankel"
@@ -118,7 +122,7 @@ class HankelEstimator:
         adapt_every: int = 0,
         warm_start: bool = True,
         max_horizon: int | None = None,
-        solver: str = "admm",
+        solver: str = "active",
     ) -> None:
         if not (isinstance(window, int) and not isinstance(window, bool)) or window < 2:
             raise ValueError(f"window must be an even integer >= 2, got {window!r}")
@@ -160,6 +164,7 @@ class HankelEstimator:
         self.max_horizon = max_horizon
         self._setup: TrackerSetup | None = None
         self.iterations: list[int] = []
+        self.methods: list[str] = []
         self._reset_state()
 
     def _reset_state(self) -> None:
@@ -170,6 +175,7 @@ class HankelEstimator:
         self._cache: tuple[tuple[int, int], NDArray[np.float64]] | None = None
         self._warm: tuple[int, int, WarmStart] | None = None
         self.iterations = []
+        self.methods = []
 
     def reset(self, setup: TrackerSetup) -> None:
         """Take the observation matrix, noise and timing; forget all samples."""
@@ -226,6 +232,7 @@ class HankelEstimator:
             solver=self.solver,
         )
         self.iterations.append(result.iterations)
+        self.methods.append(result.method)
         self._warm = (self._n_slots, horizon, result.warm)
         self._cache = (key, result.x)
         return result.x

@@ -17,17 +17,19 @@ problem stays the paper's wherever the paper's problem is well defined.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
 
+from mrisim.estimators.hankel_active import ActiveOptions, active_set_solve
 from mrisim.estimators.hankel_admm import AdmmOptions, AdmmState, admm_solve, initial_state
 from mrisim.estimators.hankel_ops import hankel, nuclear_norm, reduce_observation
 from mrisim.estimators.hankel_smooth import ipm_solve
 
-SOLVERS = ("admm", "ipm")
+SOLVERS = ("active", "admm", "ipm")
+COLD_TOL = 1e-4  # ADMM tolerance of a cold start before the active-set polish
 
 __all__ = ["WindowResult", "WarmStart", "solve_window", "feasible_bounds", "sample_fits"]
 
@@ -38,28 +40,70 @@ class WarmStart:
 
     Attributes
     ----------
-    admm : AdmmState
-        ADMM iterates aligned with the window they came from.
+    z : ndarray, shape (k, L)
+        The last solution, aligned with the window it is for.
     scale : float
-        Length scale the iterates are expressed in (lengths were divided by it).
+        Length scale ``z`` is expressed in (lengths were divided by it).
+    n_measured : int
+        Number of measured samples of that window.
+    admm : AdmmState or None
+        ADMM iterates, when the ADMM produced the solution.
+    work : ndarray of int, shape (n, 3), or None
+        Working set of the active-set solver (sample, row, side).
+    fresh : int
+        Trailing measured samples the state has not seen (after
+        :meth:`shifted`): their entries of ``z`` are guesses.
     """
 
-    admm: AdmmState
+    z: NDArray[np.float64]
     scale: float
+    n_measured: int
+    admm: AdmmState | None = None
+    work: NDArray[np.int64] | None = None
+    fresh: int = 0
 
     def shifted(self, n: int = 1) -> WarmStart:
-        """The state for a window ``n`` samples later (same w and horizon)."""
-        return WarmStart(admm=self.admm.shifted(n), scale=self.scale)
+        """The state for a window ``n`` samples later (same w and horizon).
+
+        Samples move ``n`` places earlier; the places at the end repeat the
+        last sample (the old prediction becomes the guess of the sample it
+        predicted). Working-set entries move with their samples.
+        """
+        if n == 0:
+            return self
+        n_samples = self.z.shape[1]
+        src = np.minimum(np.arange(n_samples) + n, n_samples - 1)
+        work = None
+        if self.work is not None:
+            work = self.work[self.work[:, 0] >= n].copy()
+            work[:, 0] -= n
+        return WarmStart(
+            z=self.z[:, src],
+            scale=self.scale,
+            n_measured=self.n_measured,
+            admm=None if self.admm is None else self.admm.shifted(n),
+            work=work,
+            fresh=min(self.fresh + n, self.n_measured),
+        )
 
     @property
     def n_samples(self) -> int:
         """Window length L the state belongs to."""
-        return int(self.admm.z.shape[1])
+        return int(self.z.shape[1])
 
-    @property
-    def n_measured(self) -> int:
-        """Number of measured samples the state belongs to."""
-        return int(self.admm.s.shape[1])
+    def rescaled(self, scale: float) -> WarmStart:
+        """The state in units of ``scale`` instead of ``self.scale``."""
+        if scale == self.scale:
+            return self
+        factor = self.scale / scale
+        return WarmStart(
+            z=self.z * factor,
+            scale=scale,
+            n_measured=self.n_measured,
+            admm=None if self.admm is None else self.admm.rescaled(factor),
+            work=self.work,
+            fresh=self.fresh,
+        )
 
 
 @dataclass(frozen=True)
@@ -82,6 +126,9 @@ class WindowResult:
         State for warm-starting; call ``warm.shifted(1)`` for the next window.
     eps : ndarray, shape (n_meas, m)
         The bounds actually used (after the feasibility rule).
+    method : str
+        The solver that produced ``x``: ``"active"``, ``"admm"`` or ``"ipm"``
+        (``"active"`` or ``"ipm"`` hand a window to the ADMM when they fail).
     """
 
     x: NDArray[np.float64]
@@ -90,6 +137,7 @@ class WindowResult:
     converged: bool
     warm: WarmStart
     eps: NDArray[np.float64]
+    method: str = "admm"
 
 
 def sample_fits(y: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -170,7 +218,8 @@ def solve_window(
     tol: float = 1e-6,
     feasible: bool = True,
     options: AdmmOptions | None = None,
-    solver: str = "admm",
+    solver: str = "active",
+    active_options: ActiveOptions | None = None,
 ) -> WindowResult:
     """Minimise the Hankel nuclear norm of ``B x`` over one window.
 
@@ -190,27 +239,33 @@ def solve_window(
         (``result.warm.shifted(1)`` for the next sample). Ignored if its shape
         does not match.
     max_iter : int
-        Iteration limit.
+        Iteration limit of the ADMM.
     tol : float
-        Tolerance on the RMS fixed-point residual of the ADMM (the primal
+        Tolerance of the ADMM on its RMS fixed-point residual (the primal
         residual of its splits), in units of the median bound. The default
         ``1e-6`` put warm-started predictions within 0.01 deg and 0.01 mm of
-        the optimum on a tracked nod (w = 30); ``1e-5`` gave 0.02 deg.
+        the optimum on a tracked nod (w = 30); ``1e-5`` gave 0.02 deg. The
+        active-set solver has its own tolerances (``active_options``).
     feasible : bool
         Apply the per-sample bound rule of :func:`feasible_bounds`. Without it
-        an infeasible box makes the solver run to ``max_iter`` (the result is
+        an infeasible box makes the ADMM run to ``max_iter`` (the result is
         still finite).
     options : AdmmOptions, optional
-        Penalty schedule and relaxation; ``max_iter`` and ``tol`` override
-        its fields.
+        Penalty schedule and relaxation of the ADMM; ``max_iter`` and ``tol``
+        override its fields.
     solver : str
-        ``"admm"`` (the default, :mod:`~mrisim.estimators.hankel_admm`) or
-        ``"ipm"``: the primal-dual interior point with the exact nuclear-norm
-        Hessian (:mod:`~mrisim.estimators.hankel_smooth`), which converges to
-        its own fixed tolerance (``tol`` and ``max_iter`` are the ADMM's),
-        always from the fits; if it fails it hands over to the ADMM (from
-        ``warm`` when given). Dense Newton steps: accurate, but 2-6x slower than the ADMM
-        warm-started at w = 30-100 (comparable at w = 10).
+        ``"active"`` (the default): the active-set Newton solver of
+        :mod:`~mrisim.estimators.hankel_active`, warm-started from ``warm``
+        (from the per-sample fits when there is none), solved to a KKT point;
+        ``"admm"``: the ADMM of :mod:`~mrisim.estimators.hankel_admm`, to
+        ``tol``; ``"ipm"``: the primal-dual interior point with the dense
+        nuclear-norm Hessian (:mod:`~mrisim.estimators.hankel_smooth`), always
+        from the fits, slow beyond w = 10. When ``"active"`` or ``"ipm"``
+        fails (a rank-deficient Hankel matrix at the optimum, as on
+        noise-free low-order data; an infeasible box; its iteration limit) the
+        window goes to the ADMM, from ``warm`` when given.
+    active_options : ActiveOptions, optional
+        Settings of the active-set solver.
 
     Returns
     -------
@@ -234,50 +289,174 @@ def solve_window(
     y_rms = float(np.sqrt(np.nanmean(y**2))) if np.isfinite(y).any() else 0.0
     scale = max(scale, 1e-4 * y_rms) if y_rms > 0 else scale
     ys = np.where(np.isfinite(y), y, 0.0) / scale
-    lo = np.where(np.isfinite(y), ys - e / scale, -np.inf).T
-    hi = np.where(np.isfinite(y), ys + e / scale, np.inf).T
-    if (
-        warm is not None
-        and warm.n_samples == n_samples
+    lo = np.ascontiguousarray(np.where(np.isfinite(y), ys - e / scale, -np.inf).T)
+    hi = np.ascontiguousarray(np.where(np.isfinite(y), ys + e / scale, np.inf).T)
+    fits = sample_fits(y, red.q) / scale
+    if warm is not None and not (
+        warm.n_samples == n_samples
         and warm.n_measured == n_meas
-        and warm.admm.z.shape[0] == red.q.shape[1]
-        and warm.admm.s.shape[0] == red.q.shape[0]
+        and warm.z.shape[0] == red.q.shape[1]
     ):
-        state = warm.admm.rescaled(warm.scale / scale)
-    else:
-        state = initial_state(
-            _initial_z(y, red.q, horizon) / scale, red.q, n_meas, opts.rho, opts.box_ratio
-        )
+        warm = None
+    if warm is not None:
+        warm = warm.rescaled(scale)
     iterations = 0
     converged = False
-    if solver == "ipm":
+    method = solver
+    z = None
+    work = None
+    if solver == "active":
+        if warm is None:
+            # Cold: the ADMM to a loose tolerance finds the active set, which the
+            # active-set solver then polishes (from the fits alone it met directions
+            # with almost no curvature and stalled).
+            state = initial_state(_future(fits, horizon), red.q, n_meas, opts.rho, opts.box_ratio)
+            loose = replace(opts, tol=max(opts.tol, COLD_TOL))
+            state, iterations, _ = admm_solve(red.q, lo, hi, state, loose)
+            warm = WarmStart(z=state.z, scale=scale, n_measured=n_meas, admm=state)
+        z0, work0 = _active_start(warm, fits, red.q, lo, hi, horizon)
+        found = active_set_solve(z0, red.q, lo, hi, work0, active_options)
+        iterations += found.iterations
+        if found.converged:
+            z, work, converged = found.z, found.work, True
+        elif warm.admm is None:
+            warm = WarmStart(z=found.z, scale=scale, n_measured=n_meas)
+    elif solver == "ipm":
         # Cold start from the fits: a shifted optimum sits on the boundary, which
         # made the interior point slower (23 iterations instead of 18 at w = 30).
-        z_ipm, iterations, converged = ipm_solve(
-            red.q, lo, hi, _initial_z(y, red.q, horizon) / scale
-        )
+        z_ipm, iterations, converged = ipm_solve(red.q, lo, hi, _future(fits, horizon))
         if converged and np.all(np.isfinite(z_ipm)):
-            state = initial_state(z_ipm, red.q, n_meas, opts.rho, opts.box_ratio)
+            z = z_ipm
+        else:
+            converged = False
+    state = None
     if not converged:
+        method = "admm"
+        if warm is not None and warm.admm is not None and warm.admm.s.shape == lo.shape:
+            state = warm.admm
+        else:
+            start = warm.z if warm is not None else _future(fits, horizon)
+            state = initial_state(start, red.q, n_meas, opts.rho, opts.box_ratio)
         state, it_admm, converged = admm_solve(red.q, lo, hi, state, opts)
         iterations += it_admm
-    z = state.z * scale
-    if not np.all(np.isfinite(z)):  # never hand back NaN: fall back to the fits
-        z = _initial_z(y, red.q, horizon)
+        z = state.z
+    z_out = z * scale
+    if not np.all(np.isfinite(z_out)):  # never hand back NaN: fall back to the fits
+        z_out = _future(fits, horizon) * scale
         converged = False
-    x = z if red.identity else solve_triangular(red.r, z, lower=False)
-    objective = nuclear_norm(hankel(z))
+    x = z_out if red.identity else solve_triangular(red.r, z_out, lower=False)
+    objective = nuclear_norm(hankel(z_out))
     return WindowResult(
         x=x,
         objective=objective,
         iterations=iterations,
         converged=converged,
-        warm=WarmStart(admm=state, scale=scale),
+        warm=WarmStart(z=z_out / scale, scale=scale, n_measured=n_meas, admm=state, work=work),
         eps=e,
+        method=method,
     )
 
 
-def _initial_z(y: NDArray[np.float64], q: NDArray[np.float64], horizon: int) -> NDArray[np.float64]:
-    """Per-sample least-squares fits in reduced coordinates; the future repeats the last."""
-    z = sample_fits(y, q)
+def _future(z: NDArray[np.float64], horizon: int) -> NDArray[np.float64]:
+    """The measured samples' trajectory with ``horizon`` copies of the last one appended."""
     return np.concatenate([z, np.repeat(z[:, -1:], horizon, axis=1)], axis=1)
+
+
+def _toward(
+    start: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], tuple[int, int] | None]:
+    """The point of the segment from a feasible ``start`` to ``goal`` furthest along it
+    inside ``lo <= Q z <= hi``, and the blocking (row, side), if any."""
+    step = q @ (goal - start)
+    base = q @ start
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a_lo = np.where(step < 0, (lo - base) / step, np.inf)
+        a_hi = np.where(step > 0, (hi - base) / step, np.inf)
+    a_lo, a_hi = np.maximum(a_lo, 0.0), np.maximum(a_hi, 0.0)
+    i_lo, i_hi = int(np.argmin(a_lo)), int(np.argmin(a_hi))
+    theta = min(a_lo[i_lo], a_hi[i_hi])
+    if theta >= 1.0:
+        return goal.copy(), None
+    blocking = (i_lo, 1) if a_lo[i_lo] <= a_hi[i_hi] else (i_hi, -1)
+    point = start + theta * (goal - start)
+    # On the boundary exactly, so that the constraint can join the working set.
+    row = q[blocking[0]]
+    bound = lo[blocking[0]] if blocking[1] > 0 else hi[blocking[0]]
+    point = point + row * ((bound - row @ point) / (row @ row))
+    return point, blocking
+
+
+def _snap_to_admm_bounds(
+    z: NDArray[np.float64],
+    s: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], list[tuple[int, int, int]]]:
+    """Put each sample on the bounds the ADMM found active, and name them.
+
+    The ADMM's box input ``s = u + mu / rho_u`` lies outside the box exactly
+    where the box dual ``mu`` is nonzero: those constraints are the ADMM's
+    active set. Each sample moves by the least change that makes them hold
+    with equality (its other constraints are checked by the caller).
+    """
+    z = z.copy()
+    n = z.shape[1]
+    s = s[:, :n]
+    below, above = s < lo[:, :n], s > hi[:, :n]
+    work = []
+    for t in np.flatnonzero((below | above).any(axis=0)):
+        rows = np.flatnonzero(below[:, t] | above[:, t])
+        bound = np.where(below[rows, t], lo[rows, t], hi[rows, t])
+        a = q[rows]
+        z[:, t] += np.linalg.lstsq(a, bound - a @ z[:, t], rcond=None)[0]
+        work += [(int(t), int(i), 1 if below[i, t] else -1) for i in rows]
+    return z, work
+
+
+def _active_start(
+    warm: WarmStart | None,
+    fits: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    horizon: int,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A feasible start and its working set, from the warm state or the fits.
+
+    Every measured sample moves from its least-squares fit (feasible by the
+    bound rule) towards the warm guess as far as its box allows; where the
+    box stops it the blocking constraint joins the working set, and the warm
+    working-set entries of a sample that moved are dropped. The fits alone
+    (empty working set) when there is no warm state.
+    """
+    n_meas = lo.shape[1]
+    if warm is None:
+        return _future(fits, horizon), np.zeros((0, 3), dtype=np.int64)
+    z = warm.z.copy()
+    tol = 1e-9
+    n_old = n_meas - warm.fresh
+    if warm.work is None and warm.admm is not None:
+        z[:, :n_old], guessed = _snap_to_admm_bounds(z[:, :n_old], warm.admm.s, q, lo, hi)
+    else:
+        guessed = [] if warm.work is None else [tuple(row) for row in warm.work]
+    qz = q @ z[:, :n_meas]
+    ok = np.all((qz >= lo - tol) & (qz <= hi + tol), axis=0)
+    ok[n_old:] = False  # guesses (the old prediction), not solutions
+    work = [row for row in guessed if ok[row[0]]]
+    for t in np.flatnonzero(~ok):
+        z[:, t], blocking = _toward(fits[:, t], z[:, t], q, lo[:, t], hi[:, t])
+        if blocking is not None:
+            work.append((int(t), blocking[0], blocking[1]))
+    # Keep only the entries that hold with equality (a rescaled or snapped sample may not).
+    qz = q @ z[:, :n_meas]
+    held = [
+        (t, i, side)
+        for t, i, side in work
+        if abs(qz[i, t] - (lo[i, t] if side > 0 else hi[i, t])) <= tol
+    ]
+    return z, np.array(held, dtype=np.int64).reshape(-1, 3)

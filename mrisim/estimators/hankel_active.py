@@ -1,0 +1,507 @@
+"""Primal active-set Newton solver for a Hankel window, warm-started from the last window.
+
+The window problem (:mod:`~mrisim.estimators.hankel_ops`) is
+
+    minimise f(z) = || Hankel(z) ||_*   subject to   lo <= Q z_t <= hi (measured t),
+
+in the scaled reduced coordinates of :func:`~mrisim.estimators.hankel_window.solve_window`.
+At the optimum the Hankel matrix has full column rank, so ``f`` is smooth there
+(``f = tr G^{1/2}``, ``G = H^T H``), and only a few of the box constraints are
+active (about 2 of the 18 per sample at w = 30). This solver exploits both:
+
+- **Structure.** ``G`` depends on ``z`` only through the sample Gram matrix
+  ``P = z^T z`` (L x L): ``G_jl = sum_i P[i+j, i+l]``. So a gradient
+  (``z K`` with ``K_ab = sum_i (G^{-1/2})_{a-i, b-i}``) costs one c x c
+  eigendecomposition and a few L x L products, and a Hessian-vector product
+  (Daleckii-Krein: ``d K + z T(V (E o Gamma) V^T)``, with
+  ``E = V^T (Y + Y^T) V``, ``Y_jl = sum_i (z^T d)[i+j, i+l]`` and
+  ``Gamma_pq = -1 / (s_p s_q (s_p + s_q))``) a few more, never forming the
+  12 r x c Hankel matrix.
+- **Preconditioning.** ``K kron I`` is the Hessian of the variational
+  majoriser ``(1/2) tr(H W^{-1} H^T) + (1/2) tr W`` at ``W = G^{1/2}``; it
+  dominates the true Hessian and, on the windows checked, clustered its
+  spectrum into [0.16, 1] with three quarters of it at 1 (condition number
+  460 unpreconditioned): 21 instead of 160 conjugate-gradient steps.
+- **Active set.** A primal active-set method: the iterate stays feasible;
+  each iteration takes a Newton step on the constraints of the working set
+  (as equalities), computed by projected preconditioned CG (Gould, Hribar and
+  Nocedal, SIAM J. Sci. Comput. 23, 2001, with their residual reset), stops
+  at the first blocking constraint (which joins the working set), and, once
+  the equality-constrained problem is solved to ``drop_tol``, drops the
+  constraints whose multiplier has the wrong sign. It stops at a KKT point:
+  Newton decrement below ``dec_tol`` (relative to ``f``) and every
+  multiplier of the right sign.
+- **Warm start.** The previous window's optimum, shifted one sample, is
+  feasible for the new window except for the newest sample, which starts at
+  its least-squares fit (feasible by the bound rule) moved towards the
+  previous prediction as far as its box allows; the working set is shifted
+  alike. A few iterations then suffice.
+
+The CG tolerance follows the Newton decrement (inexact Newton): ``sqrt`` of
+the relative decrement, at most ``cg_tol_max`` and at least ``cg_tol``.
+The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
+input gives the same output bit for bit).
+
+Where ``Hankel(z)`` becomes column-rank deficient (noise-free low-order data)
+``f`` is not smooth and the solver reports it; so it does on an infeasible
+start or a numerical failure. :func:`~mrisim.estimators.hankel_window.solve_window`
+then hands the window to the ADMM.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+__all__ = [
+    "ActiveOptions",
+    "ActiveResult",
+    "active_set_solve",
+    "CONVERGED",
+    "MAX_ITER",
+    "NOT_SMOOTH",
+    "NUMERICAL",
+]
+
+CONVERGED, MAX_ITER, NOT_SMOOTH, NUMERICAL = 0, 1, 2, 3
+_RANK_TOL = 1e-10
+
+
+@dataclass(frozen=True)
+class ActiveOptions:
+    """Settings of the active-set solver (relative tolerances: per unit of ``f``).
+
+    Attributes
+    ----------
+    max_iter : int
+        Active-set iterations (each one Newton direction).
+    dec_tol : float
+        Stop when the Newton decrement ``-g^T d`` is below ``dec_tol * f``.
+    drop_tol : float
+        Check the multipliers once the decrement is below ``drop_tol * f``
+        (dropping earlier, on inaccurate multipliers, cycled at w = 10).
+    cg_tol : float
+        Smallest relative CG tolerance (on the preconditioned residual norm).
+    cg_tol_max : float
+        Largest one, used far from the solution.
+    max_cg : int
+        CG steps per Newton direction.
+    """
+
+    max_iter: int = 100
+    dec_tol: float = 1e-13
+    drop_tol: float = 1e-10
+    cg_tol: float = 1e-6
+    cg_tol_max: float = 1e-2
+    max_cg: int = 200
+
+
+@dataclass(frozen=True)
+class ActiveResult:
+    """Outcome of :func:`active_set_solve`.
+
+    Attributes
+    ----------
+    z : ndarray, shape (k, L)
+        Final iterate (feasible whenever the start was).
+    work : ndarray of int, shape (n_work, 3)
+        Working set at the end: sample, row of ``Q``, side (+1 lower bound,
+        -1 upper bound).
+    iterations : int
+        Active-set iterations.
+    cg_steps : int
+        Conjugate-gradient steps in all.
+    status : int
+        ``CONVERGED``, ``MAX_ITER``, ``NOT_SMOOTH`` (rank-deficient Hankel
+        matrix) or ``NUMERICAL`` (an infeasible start or a failed factorisation).
+    """
+
+    z: NDArray[np.float64]
+    work: NDArray[np.int64]
+    iterations: int
+    cg_steps: int
+    status: int
+
+    @property
+    def converged(self) -> bool:
+        """Whether a KKT point was reached."""
+        return self.status == CONVERGED
+
+
+def active_set_solve(
+    z0: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    work: NDArray[np.int64] | None = None,
+    options: ActiveOptions | None = None,
+) -> ActiveResult:
+    """Minimise ``||Hankel(z)||_*`` subject to ``lo <= Q z_t <= hi`` from a feasible ``z0``.
+
+    Parameters
+    ----------
+    z0 : ndarray, shape (k, L)
+        Feasible start (violations up to 1e-9 of the bound scale are tolerated).
+    q : ndarray, shape (m, k)
+        Orthonormal observation basis.
+    lo, hi : ndarray, shape (m, n_meas)
+        Bounds of the measured samples (-inf / +inf where an entry is missing).
+    work : ndarray of int, shape (n, 3), optional
+        Initial working set (sample, row, side); each listed constraint must
+        hold with equality at ``z0``. Default empty.
+    options : ActiveOptions, optional
+
+    Returns
+    -------
+    ActiveResult
+    """
+    opts = ActiveOptions() if options is None else options
+    work_in = np.zeros((0, 3), dtype=np.int64) if work is None else np.asarray(work, np.int64)
+    try:
+        z, w_out, n_w, it, n_cg, status = _solve(
+            np.ascontiguousarray(z0, dtype=np.float64),
+            np.ascontiguousarray(q, dtype=np.float64),
+            np.ascontiguousarray(lo, dtype=np.float64),
+            np.ascontiguousarray(hi, dtype=np.float64),
+            np.ascontiguousarray(work_in.reshape(-1, 3)),
+            opts.max_iter,
+            opts.dec_tol,
+            opts.drop_tol,
+            opts.cg_tol,
+            opts.cg_tol_max,
+            opts.max_cg,
+        )
+    except (np.linalg.LinAlgError, ZeroDivisionError):  # singular K, indefinite Schur
+        return ActiveResult(
+            z=np.array(z0, dtype=np.float64),
+            work=work_in,
+            iterations=0,
+            cg_steps=0,
+            status=NUMERICAL,
+        )
+    if not np.all(np.isfinite(z)):
+        status = NUMERICAL
+    return ActiveResult(
+        z=z, work=w_out[:n_w].copy(), iterations=int(it), cg_steps=int(n_cg), status=int(status)
+    )
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True, error_model="numpy")
+def _shift_down(x: np.ndarray, r: int, c: int) -> np.ndarray:
+    """``out[j, l] = sum_i x[i + j, i + l]`` for i < r: (L, L) -> (c, c)."""
+    out = np.zeros((c, c))
+    for i in range(r):
+        for j in range(c):
+            for ll in range(c):
+                out[j, ll] += x[i + j, i + ll]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _shift_up(m: np.ndarray, r: int, n_samples: int) -> np.ndarray:
+    """Adjoint of :func:`_shift_down`: ``out[a, b] = sum_i m[a - i, b - i]``, (c, c) -> (L, L)."""
+    c = m.shape[0]
+    out = np.zeros((n_samples, n_samples))
+    for i in range(r):
+        for j in range(c):
+            for ll in range(c):
+                out[i + j, i + ll] += m[j, ll]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _value(p: np.ndarray, r: int, c: int) -> float:
+    """Nuclear norm from the sample Gram matrix ``p = z^T z``."""
+    lam = np.linalg.eigvalsh(_shift_down(p, r, c))
+    acc = 0.0
+    for v in lam:
+        acc += np.sqrt(max(v, 0.0))
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
+def _chol_solve(lower: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``L L^T x = b`` for a lower-triangular ``L`` (vector ``b``)."""
+    n = b.size
+    y = np.empty(n)
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= lower[i, j] * y[j]
+        y[i] = acc / lower[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for j in range(i + 1, n):
+            acc -= lower[j, i] * x[j]
+        x[i] = acc / lower[i, i]
+    return x
+
+
+@njit(cache=True, error_model="numpy")
+def _project(r_in, kinv, qa, wt, schur_l):
+    """``(P r, r - A^T lam)``: the preconditioned projection and the reset residual.
+
+    ``P r = M^{-1} (r - A^T lam)`` with ``M = K kron I`` and ``lam`` such that
+    ``A P r = 0``, ``A`` the working-set rows (``qa[j]`` on sample ``wt[j]``).
+    """
+    x = r_in @ kinv
+    n = wt.size
+    if n == 0:
+        return x, r_in.copy()
+    rhs = np.empty(n)
+    for j in range(n):
+        acc = 0.0
+        for a in range(qa.shape[1]):
+            acc += qa[j, a] * x[a, wt[j]]
+        rhs[j] = acc
+    lam = _chol_solve(schur_l, rhs)
+    corr = np.zeros_like(r_in)
+    for j in range(n):
+        for a in range(qa.shape[1]):
+            corr[a, wt[j]] += lam[j] * qa[j, a]
+    return x - corr @ kinv, r_in - corr
+
+
+@njit(cache=True, error_model="numpy")
+def _hess_vec(d, z, kmat, v, gamma, r, c):
+    """Hessian of the nuclear norm at ``z`` times ``d`` (both (k, L))."""
+    n_samples = z.shape[1]
+    y = _shift_down(z.T @ d, r, c)
+    e = v.T @ (y + y.T) @ v
+    ds = v @ (e * gamma) @ v.T
+    return d @ kmat + z @ _shift_up(ds, r, n_samples)
+
+
+@njit(cache=True, error_model="numpy")
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    acc = 0.0
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            acc += a[i, j] * b[i, j]
+    return acc
+
+
+@njit(cache=True, error_model="numpy")
+def _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg):
+    """Projected PCG for ``min g^T d + d^T H d / 2`` s.t. ``A d = 0``.
+
+    Returns ``(d, steps, flat)``. On a direction ``p`` without curvature it stops
+    early with ``d + p`` and ``flat = True``: the model then decreases along it
+    without bound (Steihaug), and the caller searches along it instead of
+    taking the Newton step. ``flat`` is also set when the result is no Newton
+    step: for one, ``d^T H d = -g^T d`` (CG minimises the model over its Krylov
+    space); far less curvature than that means the gradient has a component
+    along a direction without curvature, which CG's residual does not show.
+    """
+    d = np.zeros_like(grad)
+    zz, res = _project(grad, kinv, qa, wt, schur_l)
+    p = -zz
+    rz = _dot(res, zz)
+    rz0 = rz
+    steps = 0
+    dhd = 0.0  # d^T H d, accumulated (the directions are H-conjugate)
+    if rz0 <= 0.0:
+        return d, steps, False
+    for _ in range(max_cg):
+        steps += 1
+        hp = _hess_vec(p, z, kmat, v, gamma, r, c)
+        php = _dot(p, hp)
+        if php <= 1e-10 * _dot(p, p @ kmat):
+            # No curvature along p (relative to the majoriser's): f is 1-homogeneous,
+            # flat along z itself, which with few active constraints the first
+            # direction is.
+            return d + p, steps, True
+        alpha = rz / php
+        d += alpha * p
+        dhd += alpha * alpha * php
+        zz, res = _project(res + alpha * hp, kinv, qa, wt, schur_l)
+        rz_new = _dot(res, zz)
+        if rz_new <= tol * tol * rz0:
+            break
+        p = -zz + (rz_new / rz) * p
+        rz = rz_new
+    return d, steps, dhd < -0.5 * _dot(grad, d)
+
+
+@njit(cache=True, error_model="numpy")
+def _multipliers(grad, q, work, n_w):
+    """Sign-corrected multipliers (>= 0 at a KKT point) of the working set."""
+    out = np.zeros(n_w)
+    done = np.zeros(n_w, dtype=np.bool_)
+    k = q.shape[1]
+    for j0 in range(n_w):
+        if done[j0]:
+            continue
+        t = work[j0, 0]
+        idx = [j for j in range(j0, n_w) if work[j, 0] == t]
+        n = len(idx)
+        qa = np.empty((n, k))
+        for a in range(n):
+            qa[a] = q[work[idx[a], 1]]
+        nu = np.linalg.solve(qa @ qa.T, qa @ np.ascontiguousarray(grad[:, t]))
+        for a in range(n):
+            out[idx[a]] = nu[a] * work[idx[a], 2]
+            done[idx[a]] = True
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _restore(z, q, lo, hi, work, n_w):
+    """Put every sample back on its working-set bounds exactly (least change).
+
+    Steps along the projected directions keep them to rounding, but the long
+    steps along directions without curvature multiply that rounding.
+    """
+    k = q.shape[1]
+    done = np.zeros(n_w, dtype=np.bool_)
+    for j0 in range(n_w):
+        if done[j0]:
+            continue
+        t = work[j0, 0]
+        idx = [j for j in range(j0, n_w) if work[j, 0] == t]
+        n = len(idx)
+        qa = np.empty((n, k))
+        gap = np.empty(n)
+        for a in range(n):
+            j = idx[a]
+            qa[a] = q[work[j, 1]]
+            bound = lo[work[j, 1], t] if work[j, 2] > 0 else hi[work[j, 1], t]
+            gap[a] = bound - qa[a] @ np.ascontiguousarray(z[:, t])
+            done[j] = True
+        z[:, t] += qa.T @ np.linalg.solve(qa @ qa.T, gap)
+
+
+@njit(cache=True, error_model="numpy")
+def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_max, max_cg):
+    k, n_samples = z0.shape
+    m, n_meas = lo.shape
+    r = (n_samples + 1) // 2
+    c = n_samples - r + 1
+    z = z0.copy()
+    cap = m * n_meas
+    work = np.zeros((max(cap, 1), 3), dtype=np.int64)
+    n_w = work_in.shape[0]
+    in_work = np.zeros((m, n_meas), dtype=np.bool_)
+    for j in range(n_w):
+        work[j] = work_in[j]
+        in_work[work_in[j, 1], work_in[j, 0]] = True
+    # Feasible start (to 1e-9 of the bound scale, which is 1 in scaled units).
+    qz = q @ np.ascontiguousarray(z[:, :n_meas])
+    for i in range(m):
+        for t in range(n_meas):
+            if qz[i, t] < lo[i, t] - 1e-9 or qz[i, t] > hi[i, t] + 1e-9:
+                return z, work, n_w, 0, 0, NUMERICAL
+    n_cg = 0
+    rel_dec = 1.0
+    for it in range(1, max_iter + 1):
+        p_mat = z.T @ z
+        lam, v = np.linalg.eigh(_shift_down(p_mat, r, c))
+        s = np.sqrt(np.maximum(lam, 0.0))
+        if not s.min() > _RANK_TOL * s.max():
+            return z, work, n_w, it, n_cg, NOT_SMOOTH
+        f0 = s.sum()
+        scale_f = max(f0, 1.0)
+        kmat = _shift_up((v / s) @ v.T, r, n_samples)
+        grad = z @ kmat
+        gamma = np.empty((c, c))
+        for a in range(c):
+            for b in range(c):
+                gamma[a, b] = -1.0 / (s[a] * s[b] * (s[a] + s[b]))
+        kinv = np.linalg.inv(kmat)
+        wt = work[:n_w, 0].copy()
+        qa = np.empty((n_w, k))
+        for j in range(n_w):
+            qa[j] = q[work[j, 1]]
+        schur = np.empty((n_w, n_w))
+        for a in range(n_w):
+            for b in range(n_w):
+                acc = 0.0
+                for e in range(k):
+                    acc += qa[a, e] * qa[b, e]
+                schur[a, b] = kinv[wt[a], wt[b]] * acc
+        if n_w > 0:
+            # Positive definite while the working rows are independent (a blocking
+            # constraint always is of the rows before it). No ridge: it would let
+            # the projected directions leave the working set's null space. A failed
+            # factorisation raises LinAlgError, which active_set_solve reports.
+            schur_l = np.linalg.cholesky(schur)
+        else:
+            schur_l = np.zeros((0, 0))
+        tol = min(cg_tol_max, max(cg_tol, np.sqrt(max(rel_dec, 0.0))))
+        d, steps, flat = _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg)
+        n_cg += steps
+        dec = -_dot(grad, d)
+        rel_dec = dec / scale_f
+        if rel_dec <= drop_tol and n_w > 0 and not flat:
+            mult = _multipliers(grad, q, work, n_w)
+            g_scale = np.abs(grad).max()
+            keep = 0
+            for j in range(n_w):
+                if mult[j] < -1e-9 * g_scale:
+                    in_work[work[j, 1], work[j, 0]] = False
+                else:
+                    work[keep] = work[j]
+                    keep += 1
+            if keep < n_w:
+                n_w = keep
+                continue
+        if rel_dec <= dec_tol and not flat:
+            return z, work, n_w, it, n_cg, CONVERGED
+        # Ratio test: the largest step along d that keeps the other constraints.
+        qd = q @ np.ascontiguousarray(d[:, :n_meas])
+        qz = q @ np.ascontiguousarray(z[:, :n_meas])
+        amax = np.inf
+        block_i, block_t, block_side = -1, -1, 0
+        for i in range(m):
+            for t in range(n_meas):
+                if in_work[i, t]:
+                    continue
+                if qd[i, t] < 0.0 and np.isfinite(lo[i, t]):
+                    a = max((lo[i, t] - qz[i, t]) / qd[i, t], 0.0)
+                    if a < amax:
+                        amax, block_i, block_t, block_side = a, i, t, 1
+                elif qd[i, t] > 0.0 and np.isfinite(hi[i, t]):
+                    a = max((hi[i, t] - qz[i, t]) / qd[i, t], 0.0)
+                    if a < amax:
+                        amax, block_i, block_t, block_side = a, i, t, -1
+        step = min(1.0, amax)
+        # f along the ray, with P(z + a d) = P + a (Z^T D + D^T Z) + a^2 D^T D.
+        cross = z.T @ d
+        cross = cross + cross.T
+        dd = d.T @ d
+        if flat:
+            # No curvature: the Newton length means nothing. Double the step while
+            # f falls (it is convex along the ray), up to the blocking step.
+            best = _value(p_mat + step * cross + (step * step) * dd, r, c)
+            while best < f0 and step < amax:
+                longer = min(2.0 * step, amax)
+                value = _value(p_mat + longer * cross + (longer * longer) * dd, r, c)
+                if value >= best:
+                    break
+                step, best = longer, value
+            while best >= f0 and step > 1e-12:
+                step *= 0.5
+                best = _value(p_mat + step * cross + (step * step) * dd, r, c)
+        elif rel_dec > 1e-9:
+            # Armijo backtracking from the Newton step.
+            while step > 1e-12:
+                trial = _value(p_mat + step * cross + (step * step) * dd, r, c)
+                if trial <= f0 - 1e-4 * step * dec + 1e-13 * scale_f:
+                    break
+                step *= 0.5
+        z = z + step * d
+        if step == amax and block_i >= 0:
+            work[n_w, 0] = block_t
+            work[n_w, 1] = block_i
+            work[n_w, 2] = block_side
+            in_work[block_i, block_t] = True
+            n_w += 1
+        _restore(z, q, lo, hi, work, n_w)
+    return z, work, n_w, max_iter, n_cg, MAX_ITER
