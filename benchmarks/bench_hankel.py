@@ -6,7 +6,12 @@ h = 1. Motion: still, a nod (rotation about x) with a shift, still again.
     python benchmarks/bench_hankel.py            # w = 10, 30, 60, 100; cvxpy at w = 10
     python benchmarks/bench_hankel.py --quick    # w = 10, 30, few predictions, no cvxpy
     python benchmarks/bench_hankel.py --json     # one JSON object, nothing else
-    python benchmarks/bench_hankel.py --solver ipm   # the interior-point solver instead
+    python benchmarks/bench_hankel.py --solver ipm   # another solver (default active)
+
+Each run also times the ADMM (``baseline``) on the same predictions, so the
+speed-up is measured in one run, and (not with ``--quick``) compares the
+first three warm predictions of the solver with a tight ADMM solve
+(``tol = 1e-9``), the "fully converged optimum" of the issue.
 
 BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1`` unless already set):
 on this 2-core machine shared with other jobs, a threaded 52 x 52 ``eigh``
@@ -29,6 +34,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrisim.estimators.hankel import HankelEstimator, feasible_bounds  # noqa: E402
 from mrisim.estimators.hankel_window import SOLVERS  # noqa: E402
+from mrisim.pose import rotation_angle_deg  # noqa: E402
 from mrisim.tracking import TrackerConfig, simulate_tracking  # noqa: E402
 
 
@@ -67,38 +73,60 @@ def _cvxpy_ms(setup, samples, w, start):
     return (time.perf_counter() - t0) * 1e3
 
 
-def run(quick: bool, solver: str = "admm") -> dict:
+def _accuracy(setup, samples, w, start, n, solver):
+    """Largest prediction error (deg, mm) of ``n`` warm predictions against ADMM at 1e-9."""
+    est = HankelEstimator(window=w, solver=solver)
+    ref = HankelEstimator(window=w, solver="admm", tol=1e-9, max_iter=200_000)
+    est.reset(setup)
+    ref.reset(setup)
+    deg, mm = [], []
+    for i, s in enumerate(samples[: start + n + 1]):
+        est.update(s)
+        ref.update(s)
+        if i > start:  # the first prediction is cold
+            a, b = est.predict(s.t_s + setup.period_s), ref.predict(s.t_s + setup.period_s)
+            deg.append(rotation_angle_deg(a.rotation, b.rotation))
+            mm.append(float(np.abs(a.translation_mm - b.translation_mm).max()))
+    return max(deg), max(mm)
+
+
+def _timings(setup, samples, w, start, quick, solver):
+    n_warm = 6 if quick else (30 if w <= 30 else 10)
+    n_cold = 2 if quick else (6 if w <= 30 else 3)
+    est = HankelEstimator(window=w, solver=solver)
+    warm_ms, iters = _time_predictions(est, setup, samples, start, n_warm)
+    cold_ms, _ = _time_predictions(
+        HankelEstimator(window=w, warm_start=False, solver=solver), setup, samples, start, n_cold
+    )
+    return {
+        "warm_median_ms": float(np.median(warm_ms[1:])),  # the first one is cold
+        "warm_p95_ms": float(np.percentile(warm_ms[1:], 95)),
+        "cold_median_ms": float(np.median(cold_ms)),
+        "iterations": float(np.mean(iters[1:])),
+        "fallbacks": int(sum(m != solver for m in est.methods[1:])),
+    }
+
+
+def run(quick: bool, solver: str = "active") -> dict:
     rng = np.random.default_rng(0)
     setup, samples = simulate_tracking(NodWithStillPeriods(), TrackerConfig(), 1.2, rng)
-    _time_predictions(
-        HankelEstimator(window=6, solver=solver), setup, samples, 6, 2
-    )  # compile / load kernels
+    for kind in {solver, "admm"}:  # compile / load kernels
+        _time_predictions(HankelEstimator(window=6, solver=kind), setup, samples, 6, 2)
     sizes = [10, 30] if quick else [10, 30, 60, 100]
-    out = {}
+    out, base = {}, {}
     for w in sizes:
-        n_warm = 6 if quick else (30 if w <= 30 else 10)
-        n_cold = 2 if quick else (6 if w <= 30 else 3)
-        start = max(w, 0.25 / setup.period_s)  # predictions start in the nod
-        start = int(start)
-        warm_ms, iters = _time_predictions(
-            HankelEstimator(window=w, solver=solver), setup, samples, start, n_warm
-        )
-        cold_ms, _ = _time_predictions(
-            HankelEstimator(window=w, warm_start=False, solver=solver),
-            setup,
-            samples,
-            start,
-            n_cold,
-        )
-        cvx = None if (quick or w > 10) else _cvxpy_ms(setup, samples, w, start)
-        out[str(w)] = {
-            "warm_median_ms": float(np.median(warm_ms[1:])),  # the first one is cold
-            "warm_p95_ms": float(np.percentile(warm_ms[1:], 95)),
-            "cold_median_ms": float(np.median(cold_ms)),
-            "iterations": float(np.mean(iters[1:])),
-            "cvxpy_ms": cvx,
-        }
-    return {"w": out}
+        start = int(max(w, 0.25 / setup.period_s))  # predictions start in the nod
+        out[str(w)] = _timings(setup, samples, w, start, quick, solver)
+        out[str(w)]["cvxpy_ms"] = None if (quick or w > 10) else _cvxpy_ms(setup, samples, w, start)
+        if not quick:
+            deg, mm = _accuracy(setup, samples, w, start, 3, solver)
+            out[str(w)]["max_error_deg"], out[str(w)]["max_error_mm"] = deg, mm
+        if solver != "admm":
+            base[str(w)] = _timings(setup, samples, w, start, quick, "admm")
+    result = {"solver": solver, "w": out}
+    if base:
+        result["baseline"] = {"solver": "admm", "w": base}
+    return result
 
 
 def main() -> None:
@@ -106,22 +134,31 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="w = 10, 30 only; few predictions")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
-        "--solver", choices=SOLVERS, default="admm", help="window solver (default admm)"
+        "--solver", choices=SOLVERS, default="active", help="window solver (default active)"
     )
     args = parser.parse_args()
     result = run(args.quick, args.solver)
     if args.json:
         print(json.dumps(result))
         return
+    base = result.get("baseline", {}).get("w", {})
+    print(f"solver {result['solver']}; 'admm x': the ADMM's warm median over this one, same run")
     print(
         f"{'w':>4} {'warm med ms':>12} {'warm p95 ms':>12} {'cold med ms':>12} "
-        f"{'iterations':>10} {'cvxpy ms':>10}"
+        f"{'iterations':>10} {'fallbacks':>9} {'max deg':>8} {'max mm':>8} {'cvxpy ms':>9} "
+        f"{'admm ms':>8} {'admm x':>7}"
     )
     for w, row in result["w"].items():
         cvx = "-" if row["cvxpy_ms"] is None else f"{row['cvxpy_ms']:.0f}"
+        deg = f"{row['max_error_deg']:.4f}" if "max_error_deg" in row else "-"
+        mm = f"{row['max_error_mm']:.4f}" if "max_error_mm" in row else "-"
+        admm = base.get(w, {}).get("warm_median_ms")
+        admm_ms = "-" if admm is None else f"{admm:.1f}"
+        ratio = "-" if admm is None else f"{admm / row['warm_median_ms']:.1f}"
         print(
             f"{w:>4} {row['warm_median_ms']:12.1f} {row['warm_p95_ms']:12.1f} "
-            f"{row['cold_median_ms']:12.1f} {row['iterations']:10.0f} {cvx:>10}"
+            f"{row['cold_median_ms']:12.1f} {row['iterations']:10.0f} {row['fallbacks']:9d} "
+            f"{deg:>8} {mm:>8} {cvx:>9} {admm_ms:>8} {ratio:>7}"
         )
 
 

@@ -92,14 +92,15 @@ def _tracker_window(seed: int, w: int, *, nan_entries: int = 3):
     return y, setup.observation_matrix, setup.noise_sigma
 
 
-@pytest.mark.parametrize("seed", [3, 4])
-def test_tracker_window_matches_cvxpy(seed):
+@pytest.mark.parametrize(("seed", "solver"), [(3, "active"), (4, "active"), (3, "admm")])
+def test_tracker_window_matches_cvxpy(seed, solver):
     w = 6
     y, b, sigma = _tracker_window(seed, w)
     eps = feasible_bounds(y, b, sigma)
     x_ref, obj_ref = cvxpy_window(y, b, eps, 1)
     # Judge convergence by the prediction, not the flag.
-    res = solve_window(y, b, sigma, 1, tol=1e-7, max_iter=100_000)
+    res = solve_window(y, b, sigma, 1, tol=1e-7, max_iter=100_000, solver=solver)
+    assert res.method == solver
     np.testing.assert_allclose(res.eps, eps)
     assert abs(res.objective - obj_ref) <= 1e-4 * obj_ref
     for col in (w, w + 1):  # denoised newest sample and the prediction
@@ -132,6 +133,9 @@ def test_noise_free_low_order_system_is_predicted_exactly_identity():
     sig = np.stack([np.sin(0.3 * t) + 0.5 * np.cos(0.7 * t + 1), 0.8**t + np.sin(0.3 * t + 2)], 1)
     res = solve_window(sig[: w + 1], np.eye(2), 1e-9, 1, tol=1e-6, max_iter=100_000)
     np.testing.assert_allclose(res.x[:, -1], sig[-1], atol=1e-6)
+    # the optimum's Hankel matrix is rank deficient (order 4 < 11 columns): the
+    # nuclear norm is not smooth there, and the active-set solver hands over
+    assert res.method == "admm"
 
 
 class _UniformRotation:
@@ -159,18 +163,19 @@ def test_noise_free_rigid_motion_is_predicted_exactly():
     np.testing.assert_allclose(pose.translation_mm, d[0], atol=1e-5)
 
 
-def test_warm_start_reaches_the_same_optimum():
+@pytest.mark.parametrize("solver", ["active", "admm"])
+def test_warm_start_reaches_the_same_optimum(solver):
     rng = np.random.default_rng(7)
     setup, samples = simulate_tracking(RandomSmoothMotion(rng), TrackerConfig(), 0.3, rng)
     b, sigma = setup.observation_matrix, setup.noise_sigma
     y = np.array([s.y for s in samples])
     w = 8
-    first = solve_window(y[10 : 10 + w + 1], b, sigma, 1, tol=1e-8, max_iter=100_000)
-    cold = solve_window(y[11 : 12 + w], b, sigma, 1, tol=1e-8, max_iter=100_000)
-    warm = solve_window(
-        y[11 : 12 + w], b, sigma, 1, warm=first.warm.shifted(1), tol=1e-8, max_iter=100_000
-    )
+    kw = {"tol": 1e-8, "max_iter": 100_000, "solver": solver}
+    first = solve_window(y[10 : 10 + w + 1], b, sigma, 1, **kw)
+    cold = solve_window(y[11 : 12 + w], b, sigma, 1, **kw)
+    warm = solve_window(y[11 : 12 + w], b, sigma, 1, warm=first.warm.shifted(1), **kw)
     assert warm.converged and cold.converged
+    assert warm.method == cold.method == solver
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-3)
     assert abs(warm.objective - cold.objective) <= 1e-6 * cold.objective
 

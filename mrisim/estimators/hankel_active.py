@@ -77,7 +77,9 @@ class ActiveOptions:
     Attributes
     ----------
     max_iter : int
-        Active-set iterations (each one Newton direction).
+        Active-set iterations (each one Newton direction). A warm window takes
+        10-20; a cold one adds most of its active constraints one at a time
+        (about 100 at w = 100), hence the margin.
     dec_tol : float
         Stop when the Newton decrement ``-g^T d`` is below ``dec_tol * f``.
     drop_tol : float
@@ -86,16 +88,17 @@ class ActiveOptions:
     cg_tol : float
         Smallest relative CG tolerance (on the preconditioned residual norm).
     cg_tol_max : float
-        Largest one, used far from the solution.
+        Largest one, used far from the solution (0.3 was a little faster than
+        0.01 at w = 30, as accurate).
     max_cg : int
         CG steps per Newton direction.
     """
 
-    max_iter: int = 100
+    max_iter: int = 400
     dec_tol: float = 1e-13
     drop_tol: float = 1e-10
     cg_tol: float = 1e-6
-    cg_tol_max: float = 1e-2
+    cg_tol_max: float = 0.3
     max_cg: int = 200
 
 
@@ -117,6 +120,10 @@ class ActiveResult:
     status : int
         ``CONVERGED``, ``MAX_ITER``, ``NOT_SMOOTH`` (rank-deficient Hankel
         matrix) or ``NUMERICAL`` (an infeasible start or a failed factorisation).
+    added, dropped : int
+        Constraints that joined and left the working set.
+    flat : int
+        Iterations that searched along a direction without curvature.
     """
 
     z: NDArray[np.float64]
@@ -124,6 +131,9 @@ class ActiveResult:
     iterations: int
     cg_steps: int
     status: int
+    added: int = 0
+    dropped: int = 0
+    flat: int = 0
 
     @property
     def converged(self) -> bool:
@@ -161,7 +171,7 @@ def active_set_solve(
     opts = ActiveOptions() if options is None else options
     work_in = np.zeros((0, 3), dtype=np.int64) if work is None else np.asarray(work, np.int64)
     try:
-        z, w_out, n_w, it, n_cg, status = _solve(
+        z, w_out, n_w, it, n_cg, status, counts = _solve(
             np.ascontiguousarray(z0, dtype=np.float64),
             np.ascontiguousarray(q, dtype=np.float64),
             np.ascontiguousarray(lo, dtype=np.float64),
@@ -182,10 +192,18 @@ def active_set_solve(
             cg_steps=0,
             status=NUMERICAL,
         )
+    counts = counts.astype(int)
     if not np.all(np.isfinite(z)):
         status = NUMERICAL
     return ActiveResult(
-        z=z, work=w_out[:n_w].copy(), iterations=int(it), cg_steps=int(n_cg), status=int(status)
+        z=z,
+        work=w_out[:n_w].copy(),
+        iterations=int(it),
+        cg_steps=int(n_cg),
+        status=int(status),
+        added=int(counts[0]),
+        dropped=int(counts[1]),
+        flat=int(counts[2]),
     )
 
 
@@ -397,15 +415,16 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
     for i in range(m):
         for t in range(n_meas):
             if qz[i, t] < lo[i, t] - 1e-9 or qz[i, t] > hi[i, t] + 1e-9:
-                return z, work, n_w, 0, 0, NUMERICAL
+                return z, work, n_w, 0, 0, NUMERICAL, np.zeros(3, dtype=np.int64)
     n_cg = 0
+    counts = np.zeros(3, dtype=np.int64)  # constraints added, dropped; flat directions
     rel_dec = 1.0
     for it in range(1, max_iter + 1):
         p_mat = z.T @ z
         lam, v = np.linalg.eigh(_shift_down(p_mat, r, c))
         s = np.sqrt(np.maximum(lam, 0.0))
         if not s.min() > _RANK_TOL * s.max():
-            return z, work, n_w, it, n_cg, NOT_SMOOTH
+            return z, work, n_w, it, n_cg, NOT_SMOOTH, counts
         f0 = s.sum()
         scale_f = max(f0, 1.0)
         kmat = _shift_up((v / s) @ v.T, r, n_samples)
@@ -419,13 +438,10 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
         qa = np.empty((n_w, k))
         for j in range(n_w):
             qa[j] = q[work[j, 1]]
-        schur = np.empty((n_w, n_w))
+        schur = qa @ qa.T
         for a in range(n_w):
             for b in range(n_w):
-                acc = 0.0
-                for e in range(k):
-                    acc += qa[a, e] * qa[b, e]
-                schur[a, b] = kinv[wt[a], wt[b]] * acc
+                schur[a, b] *= kinv[wt[a], wt[b]]
         if n_w > 0:
             # Positive definite while the working rows are independent (a blocking
             # constraint always is of the rows before it). No ridge: it would let
@@ -450,10 +466,11 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
                     work[keep] = work[j]
                     keep += 1
             if keep < n_w:
+                counts[1] += n_w - keep
                 n_w = keep
                 continue
         if rel_dec <= dec_tol and not flat:
-            return z, work, n_w, it, n_cg, CONVERGED
+            return z, work, n_w, it, n_cg, CONVERGED, counts
         # Ratio test: the largest step along d that keeps the other constraints.
         qd = q @ np.ascontiguousarray(d[:, :n_meas])
         qz = q @ np.ascontiguousarray(z[:, :n_meas])
@@ -477,6 +494,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
         cross = cross + cross.T
         dd = d.T @ d
         if flat:
+            counts[2] += 1
             # No curvature: the Newton length means nothing. Double the step while
             # f falls (it is convex along the ray), up to the blocking step.
             best = _value(p_mat + step * cross + (step * step) * dd, r, c)
@@ -503,5 +521,6 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             work[n_w, 2] = block_side
             in_work[block_i, block_t] = True
             n_w += 1
+            counts[0] += 1
         _restore(z, q, lo, hi, work, n_w)
-    return z, work, n_w, max_iter, n_cg, MAX_ITER
+    return z, work, n_w, max_iter, n_cg, MAX_ITER, counts

@@ -180,14 +180,31 @@ def feasible_bounds(y: ArrayLike, b: ArrayLike, eps: ArrayLike) -> NDArray[np.fl
     """
     y = np.asarray(y, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
+    return _raise_bounds(y, (b @ sample_fits(y, b)).T, eps)
+
+
+def _raise_bounds(
+    y: NDArray[np.float64], fitted: NDArray[np.float64], eps: ArrayLike
+) -> NDArray[np.float64]:
+    """:func:`feasible_bounds` given the fits' predictions ``fitted = (B x_ls)^T``, (n, m)."""
     e = np.broadcast_to(np.asarray(eps, dtype=np.float64), y.shape).copy()
-    resid = np.abs(y - (b @ sample_fits(y, b)).T)
+    resid = np.abs(y - fitted)
     resid = np.where(np.isfinite(resid), resid, 0.0)
     # Scale-aware: the ratio to eps matters when eps differs per row.
     need = np.max(resid / e, axis=1, keepdims=True) * (1.0 + 1e-9)
     e = e * np.maximum(need, 1.0)
     e[~np.isfinite(y)] = np.inf
     return e
+
+
+def _reduced_fits(y: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`sample_fits` for an orthonormal ``q``: ``q^T y_t`` where a sample is complete."""
+    full = np.isfinite(y).all(axis=1)
+    if full.all():
+        return q.T @ y.T
+    out = sample_fits(y, q)
+    out[:, full] = q.T @ y[full].T
+    return out
 
 
 def _check_inputs(
@@ -274,13 +291,14 @@ def solve_window(
     y, b, e = _check_inputs(y, b, eps, horizon)
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    red = reduce_observation(b)
+    fits = _reduced_fits(y, red.q)  # least squares in the reduced coordinates: B x = Q z
     if feasible:
-        e = feasible_bounds(y, b, e)
+        e = _raise_bounds(y, (red.q @ fits).T, e)
     else:
         e = np.where(np.isfinite(y), e, np.inf)
     opts = AdmmOptions() if options is None else options
     opts = AdmmOptions(**{**opts.__dict__, "max_iter": int(max_iter), "tol": float(tol)})
-    red = reduce_observation(b)
     n_meas = y.shape[0]
     n_samples = n_meas + horizon
     finite_e = e[np.isfinite(e)]
@@ -291,7 +309,7 @@ def solve_window(
     ys = np.where(np.isfinite(y), y, 0.0) / scale
     lo = np.ascontiguousarray(np.where(np.isfinite(y), ys - e / scale, -np.inf).T)
     hi = np.ascontiguousarray(np.where(np.isfinite(y), ys + e / scale, np.inf).T)
-    fits = sample_fits(y, red.q) / scale
+    fits = fits / scale
     if warm is not None and not (
         warm.n_samples == n_samples
         and warm.n_measured == n_meas

@@ -1,0 +1,178 @@
+"""The active-set Newton solver of a Hankel window against independent references.
+
+References: finite differences of the nuclear norm computed by numpy's SVD,
+cvxpy (CLARABEL) on the whole window problem, a KKT certificate found by
+non-negative least squares (scipy), and the ADMM solved tightly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import nnls
+
+from mrisim.estimators.hankel import feasible_bounds, solve_window
+from mrisim.estimators.hankel_active import (
+    CONVERGED,
+    ActiveOptions,
+    _hess_vec,
+    _project,
+    _shift_down,
+    _shift_up,
+    active_set_solve,
+)
+from mrisim.estimators.hankel_ops import hankel, hankel_adjoint, reduce_observation
+from mrisim.estimators.hankel_reference import cvxpy_window
+from mrisim.pose import Pose, rotation_angle_deg
+from mrisim.tracking import TrackerConfig, simulate_tracking
+from tests.test_hankel_solver import RandomSmoothMotion
+
+
+def _nuclear(z: np.ndarray) -> float:
+    h = hankel(z)
+    return float(np.linalg.svd(h.reshape(-1, h.shape[-1]), compute_uv=False).sum())
+
+
+def _grad_svd(z: np.ndarray) -> np.ndarray:
+    """Gradient ``Hankel^*(U V^T)`` from numpy's SVD."""
+    h = hankel(z)
+    u, _, vt = np.linalg.svd(h.reshape(-1, h.shape[-1]), full_matrices=False)
+    return hankel_adjoint((u @ vt).reshape(h.shape), z.shape[1])
+
+
+def _model(z: np.ndarray):
+    """The kernel's pieces at ``z``: K, eigenvectors, Gamma, shape."""
+    n = z.shape[1]
+    r = (n + 1) // 2
+    c = n - r + 1
+    lam, v = np.linalg.eigh(_shift_down(z.T @ z, r, c))
+    s = np.sqrt(lam)
+    kmat = _shift_up((v / s) @ v.T, r, n)
+    gamma = -1.0 / (s[:, None] * s[None, :] * (s[:, None] + s[None, :]))
+    return kmat, v, gamma, r, c
+
+
+def test_gradient_and_hessian_products_match_finite_differences_of_the_svd():
+    rng = np.random.default_rng(0)
+    z = rng.standard_normal((4, 11)) + 3.0
+    kmat, v, gamma, r, c = _model(z)
+    np.testing.assert_allclose(z @ kmat, _grad_svd(z), rtol=1e-9, atol=1e-9)
+    d = rng.standard_normal(z.shape)
+    h = 1e-5
+    fd = (_grad_svd(z + h * d) - _grad_svd(z - h * d)) / (2 * h)
+    np.testing.assert_allclose(_hess_vec(d, z, kmat, v, gamma, r, c), fd, rtol=1e-5, atol=1e-7)
+    # the majoriser K kron I dominates the Hessian, and z itself has no curvature
+    assert np.sum(d * _hess_vec(d, z, kmat, v, gamma, r, c)) <= np.sum(d * (d @ kmat))
+    assert np.abs(_hess_vec(z, z, kmat, v, gamma, r, c)).max() < 1e-9 * np.abs(z @ kmat).max()
+
+
+def test_projection_keeps_the_working_rows_and_is_self_adjoint():
+    rng = np.random.default_rng(1)
+    z = rng.standard_normal((3, 9)) + 2.0
+    kmat, *_ = _model(z)
+    kinv = np.linalg.inv(kmat)
+    q = np.linalg.qr(rng.standard_normal((5, 3)))[0]
+    wt = np.array([0, 0, 4, 7])
+    qa = np.ascontiguousarray(q[[1, 3, 0, 2]])
+    schur = (qa @ qa.T) * kinv[np.ix_(wt, wt)]
+    lower = np.linalg.cholesky(schur)
+    r1, r2 = rng.standard_normal((2, *z.shape))
+    p1, reset = _project(r1, kinv, qa, wt, lower)
+    p2, _ = _project(r2, kinv, qa, wt, lower)
+    assert np.abs(np.einsum("na,an->n", qa, p1[:, wt])).max() < 1e-12
+    assert np.isclose(np.sum(p1 * r2), np.sum(r1 * p2))
+    # the reset residual differs from r by a combination of the working rows only
+    diff = reset - r1
+    assert np.abs(np.delete(diff, wt, axis=1)).max() == 0.0
+
+
+def _kkt_residual(z, q, lo, hi):
+    """Stationarity residual of the best non-negative multipliers (relative), by NNLS.
+
+    Active bounds are those within 1e-7 of ``z``; the gradient must be a
+    non-negative combination of their outward normals on each measured
+    sample and vanish on the free ones.
+    """
+    g = _grad_svd(z)
+    n_meas = lo.shape[1]
+    qz = q @ z[:, :n_meas]
+    worst = float(np.abs(g[:, n_meas:]).max(initial=0.0))
+    for t in range(n_meas):
+        cols = [q[i] for i in np.flatnonzero(np.abs(qz[:, t] - lo[:, t]) < 1e-7)]
+        cols += [-q[i] for i in np.flatnonzero(np.abs(qz[:, t] - hi[:, t]) < 1e-7)]
+        if not cols:
+            worst = max(worst, float(np.abs(g[:, t]).max()))
+            continue
+        _, res = nnls(np.array(cols).T, g[:, t])
+        worst = max(worst, res)
+    return worst / np.abs(g).max()
+
+
+def _scaled(y, b, sigma, horizon=1):
+    red = reduce_observation(b)
+    e = feasible_bounds(y, b, sigma)
+    scale = float(np.median(e))
+    lo = np.ascontiguousarray(((y - e) / scale).T)
+    hi = np.ascontiguousarray(((y + e) / scale).T)
+    fits = np.linalg.lstsq(red.q, y.T, rcond=None)[0] / scale
+    z0 = np.concatenate([fits, np.repeat(fits[:, -1:], horizon, axis=1)], axis=1)
+    return red, e, scale, lo, hi, z0
+
+
+def _window(seed: int, w: int, start: int = 20):
+    rng = np.random.default_rng(seed)
+    setup, samples = simulate_tracking(RandomSmoothMotion(rng), TrackerConfig(), 0.6, rng)
+    y = np.array([s.y for s in samples])
+    return y, setup.observation_matrix, setup.noise_sigma, start
+
+
+@pytest.mark.parametrize(("seed", "w"), [(3, 6), (4, 12)])
+def test_from_the_fits_alone_it_reaches_cvxpys_optimum(seed, w):
+    """No warm start, no ADMM: the fits and an empty working set (the flat-direction path)."""
+    y_all, b, sigma, start = _window(seed, w)
+    y = y_all[start : start + w + 1]
+    red, e, scale, lo, hi, z0 = _scaled(y, b, sigma)
+    out = active_set_solve(z0, red.q, lo, hi, options=ActiveOptions(max_iter=400))
+    assert out.status == CONVERGED and out.added > 0
+    x_ref, obj_ref = cvxpy_window(y, b, e, 1)
+    z = out.z * scale
+    assert abs(_nuclear(z) - obj_ref) <= 1e-5 * obj_ref
+    x = np.linalg.solve(red.r, z)
+    for col in (w, w + 1):
+        p, q = Pose.from_state_vector(x[:, col]), Pose.from_state_vector(x_ref[:, col])
+        assert rotation_angle_deg(p.rotation, q.rotation) < 0.01
+        assert np.abs(p.translation_mm - q.translation_mm).max() < 0.01
+    qz = red.q @ out.z[:, : w + 1]
+    assert max((lo - qz).max(), (qz - hi).max()) <= 1e-9  # feasible in scaled units
+    assert _kkt_residual(out.z, red.q, lo, hi) < 1e-6
+
+
+def test_warm_chain_is_active_and_matches_a_tight_admm():
+    y_all, b, sigma, start = _window(7, 30, start=40)
+    warm = None
+    admm_warm = None
+    for t in range(start, start + 6):
+        y = y_all[t - 30 : t + 1]
+        res = solve_window(y, b, sigma, 1, warm=warm)
+        ref = solve_window(
+            y, b, sigma, 1, warm=admm_warm, solver="admm", tol=1e-9, max_iter=200_000
+        )
+        warm, admm_warm = res.warm.shifted(1), ref.warm.shifted(1)
+        assert res.method == "active" and res.converged
+        if t > start:  # warm: a handful of iterations, not hundreds
+            assert res.iterations < 60
+        p, q = Pose.from_state_vector(res.x[:, -1]), Pose.from_state_vector(ref.x[:, -1])
+        assert rotation_angle_deg(p.rotation, q.rotation) < 0.002
+        assert np.abs(p.translation_mm - q.translation_mm).max() < 0.002
+        assert res.objective <= ref.objective * (1 + 1e-9)
+        ok = np.isfinite(y)
+        viol = np.abs(b @ res.x[:, :31] - y.T).T - res.eps
+        assert viol[ok].max() <= 1e-6 * np.abs(y[ok]).max()
+
+
+def test_an_infeasible_start_is_reported_not_solved():
+    y_all, b, sigma, start = _window(3, 6)
+    y = y_all[start : start + 7]
+    red, _, _, lo, hi, z0 = _scaled(y, b, sigma)
+    out = active_set_solve(z0 + 50.0, red.q, lo, hi)
+    assert not out.converged and out.iterations == 0
