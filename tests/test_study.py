@@ -305,11 +305,10 @@ def test_the_committed_study_files_are_valid():
     spec = load_study(root / "studies" / "paper_fig1.yaml")  # what mrisim figures runs
     settings = study_settings(spec)
     hankel = [s for s in settings if s.label == "hankel"]
-    assert [s.value for s in hankel] == [10, 20, 30, 40, 50, 60, 80, 100]
-    assert {s.predict_every for s in hankel} == {10}
-    assert {s.predict_every for s in settings if s.label != "hankel"} == {1}
+    assert [s.value for s in hankel] == [10, 20, 30, 40, 60, 80, 100]
+    assert {s.predict_every for s in settings} == {1}
     assert [s.label for s in settings].count("ukf") == 11 and settings[0].label == "static"
-    full = load_study(root / "studies_full" / "paper_fig1_full.yaml")  # every sample
+    full = load_study(root / "studies_full" / "paper_fig1_full.yaml")  # all ten windows
     settings = study_settings(full)
     assert [s.value for s in settings if s.label == "hankel"] == list(range(10, 101, 10))
     assert {s.predict_every for s in settings} == {1}

@@ -19,19 +19,12 @@
 # Experiment 2 they would span only 50-500 ms and the study would cost 4x more
 # steps for the same minutes of trace.
 #
-# Scoring: the Hankel sweep predicts at one sample in 10 (every 200 ms;
-# `predict_every`), while every estimator is fed every sample; static and the
-# UKFs predict at every sample. The criteria are time means, and a 1-in-10
-# systematic sample of the time estimates them: on the 50 s, w = 10..60
-# version of this study, every-sample and 1-in-10 scoring agreed to within
-# 0.002 mm on criterion 1 and 0.004 mm on criterion 2 for every window (see
-# results/README.md). The convergence time is then resolved to 200 ms. Why:
-# the Hankel solver takes 0.2-0.4 s a prediction at w = 100 (issue 3's speed
-# targets are not met), so predicting at every sample would take hours;
-# scenarios/studies_full/paper_fig1_full.yaml is that every-sample version.
-#
-# Cost: 20 settings x 2 traces x 5001 samples, the 8 windows scored at 501 of
-# them. `python benchmarks/bench_study.py` estimates it before a run.
+# Cost: 19 settings x 2 traces x 5001 samples, every estimator predicting at
+# every sample. With the active-set Hankel solver (about 2 / 3 / 9 / 28 ms a
+# prediction at w = 10 / 30 / 60 / 100) the seven windows take about 1100 CPU s,
+# the UKFs about 50: some 10 minutes on 2 cores. All ten windows 10, 20, ...,
+# 100 are scenarios/studies_full/paper_fig1_full.yaml (about 16 minutes).
+# `python benchmarks/bench_study.py` estimates either before a run.
 name: paper_fig1
 seed: 20240601
 duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
@@ -71,8 +64,7 @@ references:
 sweeps:
   - estimator: hankel
     param: window          # w, past sample periods (even)
-    values: [10, 20, 30, 40, 50, 60, 80, 100]
-    predict_every: 10      # one prediction per 200 ms: see "Scoring" above
+    values: [10, 20, 30, 40, 60, 80, 100]
   - estimator: ukf
     param: nu              # random-walk variance per period (rad^2 and mm^2)
     values: {logspace: [-10, 0, 11]}

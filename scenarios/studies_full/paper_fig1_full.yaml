@@ -1,8 +1,6 @@
-# The EVERY-SAMPLE version of scenarios/studies/paper_fig1.yaml: all ten
-# windows w = 10, 20, ..., 100, every estimator predicting and scored at every
-# sample (that file scores its Hankel sweep at one sample in 10). It is not run
-# by `mrisim figures`: with the current Hankel solver (0.2-0.5 s a prediction
-# at w = 100) it takes hours on 2 cores. Run it with
+# The ALL-WINDOWS version of scenarios/studies/paper_fig1.yaml: the ten windows
+# w = 10, 20, ..., 100 (that file runs seven of them). It is not run by
+# `mrisim figures`; run it with
 # `mrisim study scenarios/studies_full/paper_fig1_full.yaml`.
 #
 # Experiment 1 of the paper (its Fig. 1): how the Hankel window w and the UKF's
@@ -25,12 +23,11 @@
 # Experiment 2 they would span only 50-500 ms and the study would cost 4x more
 # steps for the same minutes of trace.
 #
-# Cost: 22 settings x 2 traces x 5001 samples. At the Hankel speed targets (2 ms
-# a step at w = 30, 10 ms at w = 100) the ten windows would cost about 50 ms
-# per sample together, the UKFs about 5 ms: ~560 CPU s. With the current solver
-# about 1.5 s per sample: ~4 CPU hours.
-# `python benchmarks/bench_study.py --study scenarios/studies_full/paper_fig1_full.yaml`
-# measures the real figure.
+# Cost: 22 settings x 2 traces x 5001 samples. With the active-set Hankel
+# solver `python benchmarks/bench_study.py --study
+# scenarios/studies_full/paper_fig1_full.yaml --only hankel` estimated 1890 CPU s
+# for the ten windows (about 16 minutes on 2 cores); with the ADMM it was about
+# 1.5 s per sample, some 4 CPU hours.
 name: paper_fig1_full
 seed: 20240601
 duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
