@@ -349,22 +349,37 @@ def _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg):
 
 
 @njit(cache=True, error_model="numpy")
+def _sample_entries(q, work, n_w, j0):
+    """The working-set entries from ``j0`` on that share entry ``j0``'s sample.
+
+    Returns the sample, the entries' indices and their rows of ``q``.
+    """
+    t = work[j0, 0]
+    n = 0
+    for j in range(j0, n_w):
+        n += work[j, 0] == t
+    idx = np.empty(n, dtype=np.int64)
+    qa = np.empty((n, q.shape[1]))
+    a = 0
+    for j in range(j0, n_w):
+        if work[j, 0] == t:
+            idx[a] = j
+            qa[a] = q[work[j, 1]]
+            a += 1
+    return t, idx, qa
+
+
+@njit(cache=True, error_model="numpy")
 def _multipliers(grad, q, work, n_w):
     """Sign-corrected multipliers (>= 0 at a KKT point) of the working set."""
     out = np.zeros(n_w)
     done = np.zeros(n_w, dtype=np.bool_)
-    k = q.shape[1]
     for j0 in range(n_w):
         if done[j0]:
             continue
-        t = work[j0, 0]
-        idx = [j for j in range(j0, n_w) if work[j, 0] == t]
-        n = len(idx)
-        qa = np.empty((n, k))
-        for a in range(n):
-            qa[a] = q[work[idx[a], 1]]
+        t, idx, qa = _sample_entries(q, work, n_w, j0)
         nu = np.linalg.solve(qa @ qa.T, qa @ np.ascontiguousarray(grad[:, t]))
-        for a in range(n):
+        for a in range(idx.size):
             out[idx[a]] = nu[a] * work[idx[a], 2]
             done[idx[a]] = True
     return out
@@ -377,19 +392,14 @@ def _restore(z, q, lo, hi, work, n_w):
     Steps along the projected directions keep them to rounding, but the long
     steps along directions without curvature multiply that rounding.
     """
-    k = q.shape[1]
     done = np.zeros(n_w, dtype=np.bool_)
     for j0 in range(n_w):
         if done[j0]:
             continue
-        t = work[j0, 0]
-        idx = [j for j in range(j0, n_w) if work[j, 0] == t]
-        n = len(idx)
-        qa = np.empty((n, k))
-        gap = np.empty(n)
-        for a in range(n):
+        t, idx, qa = _sample_entries(q, work, n_w, j0)
+        gap = np.empty(idx.size)
+        for a in range(idx.size):
             j = idx[a]
-            qa[a] = q[work[j, 1]]
             bound = lo[work[j, 1], t] if work[j, 2] > 0 else hi[work[j, 1], t]
             gap[a] = bound - qa[a] @ np.ascontiguousarray(z[:, t])
             done[j] = True

@@ -4,7 +4,11 @@
 ``mrisim.estimators.hankel``). It takes the measured samples of the window,
 adds ``horizon`` free samples after them, minimises the nuclear norm of the
 block-Hankel matrix of ``B x`` subject to the box on the measured samples, and
-returns the whole trajectory ``x``.
+returns the whole trajectory ``x``. The default solver is the active-set
+Newton method of :mod:`~mrisim.estimators.hankel_active`, warm-started from the
+previous window; the ADMM of :mod:`~mrisim.estimators.hankel_admm` starts cold
+windows (to a loose tolerance) and takes over wherever the active-set solver
+fails.
 
 Feasibility: with eps near the noise sigma the box of one sample is often empty
 (``B x`` lives in a 12-dimensional subspace, the noise does not). With
