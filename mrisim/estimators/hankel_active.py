@@ -349,6 +349,27 @@ def _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg):
 
 
 @njit(cache=True, error_model="numpy")
+def _small_spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``a x = b`` for a small SPD ``a`` (n <= 12) by Cholesky, in loops.
+
+    A LAPACK call costs more than the arithmetic at these sizes, and there is
+    one per sample with working-set entries in every iteration.
+    """
+    n = b.size
+    low = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = a[i, j]
+            for k in range(j):
+                acc -= low[i, k] * low[j, k]
+            if i == j:
+                low[i, i] = np.sqrt(acc)
+            else:
+                low[i, j] = acc / low[j, j]
+    return _chol_solve(low, b)
+
+
+@njit(cache=True, error_model="numpy")
 def _sample_entries(q, work, n_w, j0):
     """The working-set entries from ``j0`` on that share entry ``j0``'s sample.
 
@@ -378,7 +399,7 @@ def _multipliers(grad, q, work, n_w):
         if done[j0]:
             continue
         t, idx, qa = _sample_entries(q, work, n_w, j0)
-        nu = np.linalg.solve(qa @ qa.T, qa @ np.ascontiguousarray(grad[:, t]))
+        nu = _small_spd_solve(qa @ qa.T, qa @ np.ascontiguousarray(grad[:, t]))
         for a in range(idx.size):
             out[idx[a]] = nu[a] * work[idx[a], 2]
             done[idx[a]] = True
@@ -403,7 +424,7 @@ def _restore(z, q, lo, hi, work, n_w):
             bound = lo[work[j, 1], t] if work[j, 2] > 0 else hi[work[j, 1], t]
             gap[a] = bound - qa[a] @ np.ascontiguousarray(z[:, t])
             done[j] = True
-        z[:, t] += qa.T @ np.linalg.solve(qa @ qa.T, gap)
+        z[:, t] += qa.T @ _small_spd_solve(qa @ qa.T, gap)
 
 
 @njit(cache=True, error_model="numpy")
