@@ -37,8 +37,21 @@ active (about 2 of the 18 per sample at w = 30). This solver exploits both:
   previous prediction as far as its box allows; the working set is shifted
   alike. A few iterations then suffice.
 
+- **Directions without curvature.** ``f`` is 1-homogeneous (flat along
+  ``z``), and with few active constraints the working set's null space holds
+  directions of (almost) no curvature. CG detects them (a step without
+  curvature, or a result whose curvature ``d^T H d`` falls short of the
+  decrease ``-g^T d`` that a Newton step has), and the step is then found by
+  doubling along the ray while ``f`` falls, up to the blocking constraint.
+  After every step each sample is put back exactly on its working-set bounds:
+  the long steps would otherwise carry rounding off them, which showed up as
+  spurious flat directions and descent below the optimum.
+
 The CG tolerance follows the Newton decrement (inexact Newton): ``sqrt`` of
 the relative decrement, at most ``cg_tol_max`` and at least ``cg_tol``.
+Measured on a nod (``benchmarks/bench_hankel.py``): 11-19 iterations and
+about 120-140 CG steps a warm window; 1.9 / 4.1 / 10.6 / 26.4 ms at
+w = 10 / 30 / 60 / 100, 4-17 times faster than the ADMM in the same run.
 The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
 input gives the same output bit for bit).
 

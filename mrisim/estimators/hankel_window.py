@@ -450,11 +450,13 @@ def _active_start(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """A feasible start and its working set, from the warm state or the fits.
 
-    Every measured sample moves from its least-squares fit (feasible by the
-    bound rule) towards the warm guess as far as its box allows; where the
-    box stops it the blocking constraint joins the working set, and the warm
-    working-set entries of a sample that moved are dropped. The fits alone
-    (empty working set) when there is no warm state.
+    A warm sample inside its box keeps its value and its working-set entries
+    (an ADMM state is first snapped onto the bounds the ADMM found active).
+    Every other measured sample, and every fresh one (its warm value is the old
+    prediction, a guess), moves from its least-squares fit (feasible by the
+    bound rule) towards the warm value as far as its box allows; the blocking
+    constraint joins the working set. Only entries that hold with equality are
+    kept. The fits alone (empty working set) when there is no warm state.
     """
     n_meas = lo.shape[1]
     if warm is None:
