@@ -257,6 +257,12 @@ def _value(p: np.ndarray, r: int, c: int) -> float:
 
 
 @njit(cache=True, error_model="numpy")
+def _ray_value(p_mat, cross, dd, step, r, c):
+    """``f(z + step d)`` from ``P = z^T z``, ``cross = z^T d + d^T z`` and ``dd = d^T d``."""
+    return _value(p_mat + step * cross + (step * step) * dd, r, c)
+
+
+@njit(cache=True, error_model="numpy")
 def _chol_solve(lower: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Solve ``L L^T x = b`` for a lower-triangular ``L`` (vector ``b``)."""
     n = b.size
@@ -541,20 +547,20 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             counts[2] += 1
             # No curvature: the Newton length means nothing. Double the step while
             # f falls (it is convex along the ray), up to the blocking step.
-            best = _value(p_mat + step * cross + (step * step) * dd, r, c)
+            best = _ray_value(p_mat, cross, dd, step, r, c)
             while best < f0 and step < amax:
                 longer = min(2.0 * step, amax)
-                value = _value(p_mat + longer * cross + (longer * longer) * dd, r, c)
+                value = _ray_value(p_mat, cross, dd, longer, r, c)
                 if value >= best:
                     break
                 step, best = longer, value
             while best >= f0 and step > 1e-12:
                 step *= 0.5
-                best = _value(p_mat + step * cross + (step * step) * dd, r, c)
+                best = _ray_value(p_mat, cross, dd, step, r, c)
         elif rel_dec > 1e-9:
             # Armijo backtracking from the Newton step.
             while step > 1e-12:
-                trial = _value(p_mat + step * cross + (step * step) * dd, r, c)
+                trial = _ray_value(p_mat, cross, dd, step, r, c)
                 if trial <= f0 - 1e-4 * step * dec + 1e-13 * scale_f:
                     break
                 step *= 0.5
