@@ -91,13 +91,20 @@ class ActiveOptions:
     ----------
     max_iter : int
         Active-set iterations (each one Newton direction). A warm window takes
-        10-20; a cold one adds most of its active constraints one at a time
+        7-15; a cold one adds most of its active constraints one at a time
         (about 100 at w = 100), hence the margin.
     dec_tol : float
-        Stop when the Newton decrement ``-g^T d`` is below ``dec_tol * f``.
+        Stop after a full Newton step whose decrement ``-g^T d`` was below
+        ``dec_tol * f`` and whose multipliers all have the right sign (the step
+        leaves a decrement of about ``dec_tol^2``).
     drop_tol : float
-        Check the multipliers once the decrement is below ``drop_tol * f``
-        (dropping earlier, on inaccurate multipliers, cycled at w = 10).
+        Drop the wrong-signed multipliers of a full Newton step whose decrement
+        was below ``drop_tol * f``. They are the step's own (from the projected
+        CG), accurate at the new point; the multipliers of the old point, which
+        an earlier version used, cycled at w = 10 unless the decrement was below
+        1e-10 first. Against a solve at ``dec_tol = 1e-15`` on the benchmark's
+        windows, 1e-8 / 1e-5 moved the predicted sample by at most 3e-5 bound
+        units (about 3e-6 mm) and saved a third of the time of 1e-10 / 1e-8.
     cg_tol : float
         Smallest relative CG tolerance (on the preconditioned residual norm).
     cg_tol_max : float
@@ -108,8 +115,8 @@ class ActiveOptions:
     """
 
     max_iter: int = 400
-    dec_tol: float = 1e-13
-    drop_tol: float = 1e-10
+    dec_tol: float = 1e-8
+    drop_tol: float = 1e-5
     cg_tol: float = 1e-6
     cg_tol_max: float = 0.3
     max_cg: int = 200
@@ -225,24 +232,49 @@ def active_set_solve(
 
 @njit(cache=True, error_model="numpy")
 def _shift_down(x: np.ndarray, r: int, c: int) -> np.ndarray:
-    """``out[j, l] = sum_i x[i + j, i + l]`` for i < r: (L, L) -> (c, c)."""
+    """``out[j, l] = sum_i x[i + j, i + l]`` for i < r: (L, L) -> (c, c).
+
+    By the recurrence along diagonals ``out[j, l] = out[j-1, l-1] - x[j-1, l-1]
+    + x[j-1+r, l-1+r]`` from the first row and column: O(c^2) with contiguous
+    inner loops instead of O(r c^2) (3 instead of 20 us at w = 100). Its
+    rounding stays within 1.5 times the direct sums' (checked in extended
+    precision on solved windows), and a symmetric ``x`` gives a symmetric result.
+    """
     out = np.zeros((c, c))
     for i in range(r):
-        for j in range(c):
-            for ll in range(c):
-                out[j, ll] += x[i + j, i + ll]
+        for ll in range(c):
+            out[0, ll] += x[i, i + ll]
+    for j in range(1, c):
+        acc = 0.0
+        for i in range(r):
+            acc += x[i + j, i]
+        out[j, 0] = acc
+        for ll in range(1, c):
+            out[j, ll] = out[j - 1, ll - 1] - x[j - 1, ll - 1] + x[j - 1 + r, ll - 1 + r]
     return out
 
 
 @njit(cache=True, error_model="numpy")
 def _shift_up(m: np.ndarray, r: int, n_samples: int) -> np.ndarray:
-    """Adjoint of :func:`_shift_down`: ``out[a, b] = sum_i m[a - i, b - i]``, (c, c) -> (L, L)."""
+    """Adjoint of :func:`_shift_down`: ``out[a, b] = sum_i m[a - i, b - i]``, (c, c) -> (L, L).
+
+    By the recurrence ``out[a, b] = out[a-1, b-1] + m[a, b] - m[a-r, b-r]``
+    (terms outside ``m`` are zero): O(L^2) instead of O(r c^2).
+    """
     c = m.shape[0]
     out = np.zeros((n_samples, n_samples))
-    for i in range(r):
-        for j in range(c):
-            for ll in range(c):
-                out[i + j, i + ll] += m[j, ll]
+    for b in range(c):
+        out[0, b] = m[0, b]
+    for a in range(1, n_samples):
+        if a < c:
+            out[a, 0] = m[a, 0]
+        for b in range(1, n_samples):
+            acc = out[a - 1, b - 1]
+            if a < c and b < c:
+                acc += m[a, b]
+            if a >= r and b >= r:
+                acc -= m[a - r, b - r]
+            out[a, b] = acc
     return out
 
 
@@ -283,7 +315,7 @@ def _chol_solve(lower: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def _project(r_in, kinv, qa, wt, schur_l):
-    """``(P r, r - A^T lam)``: the preconditioned projection and the reset residual.
+    """``(P r, r - A^T lam, lam)``: the preconditioned projection and the reset residual.
 
     ``P r = M^{-1} (r - A^T lam)`` with ``M = K kron I`` and ``lam`` such that
     ``A P r = 0``, ``A`` the working-set rows (``qa[j]`` on sample ``wt[j]``).
@@ -291,7 +323,7 @@ def _project(r_in, kinv, qa, wt, schur_l):
     x = r_in @ kinv
     n = wt.size
     if n == 0:
-        return x, r_in.copy()
+        return x, r_in.copy(), np.zeros(0)
     rhs = np.empty(n)
     for j in range(n):
         acc = 0.0
@@ -303,7 +335,7 @@ def _project(r_in, kinv, qa, wt, schur_l):
     for j in range(n):
         for a in range(qa.shape[1]):
             corr[a, wt[j]] += lam[j] * qa[j, a]
-    return x - corr @ kinv, r_in - corr
+    return x - corr @ kinv, r_in - corr, lam
 
 
 @njit(cache=True, error_model="numpy")
@@ -329,23 +361,27 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 def _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg):
     """Projected PCG for ``min g^T d + d^T H d / 2`` s.t. ``A d = 0``.
 
-    Returns ``(d, steps, flat)``. On a direction ``p`` without curvature it stops
-    early with ``d + p`` and ``flat = True``: the model then decreases along it
-    without bound (Steihaug), and the caller searches along it instead of
-    taking the Newton step. ``flat`` is also set when the result is no Newton
-    step: for one, ``d^T H d = -g^T d`` (CG minimises the model over its Krylov
-    space); far less curvature than that means the gradient has a component
-    along a direction without curvature, which CG's residual does not show.
+    Returns ``(d, steps, flat, lam)``. ``lam`` are the step's multipliers,
+    ``g + H d = A^T lam`` (the sum of what the residual resets removed): those
+    of the point ``z + d``, accurate to the CG tolerance, where multipliers
+    computed at ``z`` would be off by the whole step. On a direction ``p``
+    without curvature it stops early with ``d + p`` and ``flat = True``: the
+    model then decreases along it without bound (Steihaug), and the caller
+    searches along it instead of taking the Newton step. ``flat`` is also set
+    when the result is no Newton step: for one, ``d^T H d = -g^T d`` (CG
+    minimises the model over its Krylov space); far less curvature than that
+    means the gradient has a component along a direction without curvature,
+    which CG's residual does not show.
     """
     d = np.zeros_like(grad)
-    zz, res = _project(grad, kinv, qa, wt, schur_l)
+    zz, res, lam = _project(grad, kinv, qa, wt, schur_l)
     p = -zz
     rz = _dot(res, zz)
     rz0 = rz
     steps = 0
     dhd = 0.0  # d^T H d, accumulated (the directions are H-conjugate)
     if rz0 <= 0.0:
-        return d, steps, False
+        return d, steps, False, lam
     for _ in range(max_cg):
         steps += 1
         hp = _hess_vec(p, z, kmat, v, gamma, r, c)
@@ -354,17 +390,18 @@ def _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg):
             # No curvature along p (relative to the majoriser's): f is 1-homogeneous,
             # flat along z itself, which with few active constraints the first
             # direction is.
-            return d + p, steps, True
+            return d + p, steps, True, lam
         alpha = rz / php
         d += alpha * p
         dhd += alpha * alpha * php
-        zz, res = _project(res + alpha * hp, kinv, qa, wt, schur_l)
+        zz, res, step_lam = _project(res + alpha * hp, kinv, qa, wt, schur_l)
+        lam += step_lam
         rz_new = _dot(res, zz)
         if rz_new <= tol * tol * rz0:
             break
         p = -zz + (rz_new / rz) * p
         rz = rz_new
-    return d, steps, dhd < -0.5 * _dot(grad, d)
+    return d, steps, dhd < -0.5 * _dot(grad, d), lam
 
 
 @njit(cache=True, error_model="numpy")
@@ -389,40 +426,50 @@ def _small_spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _sample_entries(q, work, n_w, j0):
-    """The working-set entries from ``j0`` on that share entry ``j0``'s sample.
+def _by_sample(work, n_w):
+    """The working-set entries grouped by sample: ``(order, starts)``.
 
-    Returns the sample, the entries' indices and their rows of ``q``.
+    Entries ``order[starts[g]:starts[g + 1]]`` share a sample. One sort instead
+    of a scan of the working set per sample (which cost O(n_w^2), 70 us at
+    w = 100).
     """
-    t = work[j0, 0]
-    n = 0
-    for j in range(j0, n_w):
-        n += work[j, 0] == t
-    idx = np.empty(n, dtype=np.int64)
-    qa = np.empty((n, q.shape[1]))
-    a = 0
-    for j in range(j0, n_w):
-        if work[j, 0] == t:
-            idx[a] = j
-            qa[a] = q[work[j, 1]]
-            a += 1
-    return t, idx, qa
+    order = np.argsort(work[:n_w, 0], kind="mergesort")
+    starts = np.empty(n_w + 1, dtype=np.int64)
+    n_g = 0
+    for a in range(n_w):
+        if a == 0 or work[order[a], 0] != work[order[a - 1], 0]:
+            starts[n_g] = a
+            n_g += 1
+    starts[n_g] = n_w
+    return order, starts[: n_g + 1]
 
 
 @njit(cache=True, error_model="numpy")
-def _multipliers(grad, q, work, n_w):
-    """Sign-corrected multipliers (>= 0 at a KKT point) of the working set."""
-    out = np.zeros(n_w)
-    done = np.zeros(n_w, dtype=np.bool_)
-    for j0 in range(n_w):
-        if done[j0]:
-            continue
-        t, idx, qa = _sample_entries(q, work, n_w, j0)
-        nu = _small_spd_solve(qa @ qa.T, qa @ np.ascontiguousarray(grad[:, t]))
-        for a in range(idx.size):
-            out[idx[a]] = nu[a] * work[idx[a], 2]
-            done[idx[a]] = True
-    return out
+def _group_rows(q, work, order, lo_a, hi_a):
+    """Rows of ``q`` of the entries ``order[lo_a:hi_a]`` (one sample's)."""
+    qa = np.empty((hi_a - lo_a, q.shape[1]))
+    for a in range(lo_a, hi_a):
+        qa[a - lo_a] = q[work[order[a], 1]]
+    return qa
+
+
+@njit(cache=True, error_model="numpy")
+def _drop_wrong_signs(lam, work, n_w, n_lam, in_work, g_scale):
+    """Remove the first ``n_lam`` entries whose multiplier has the wrong sign.
+
+    ``lam`` are the multipliers of entries ``0..n_lam-1`` (``g = A^T lam``);
+    a lower bound (side +1) needs ``lam >= 0``, an upper bound ``lam <= 0``,
+    to within ``1e-9`` of the gradient's scale. Compacts ``work`` in place,
+    keeping the order, and returns the new count.
+    """
+    keep = 0
+    for j in range(n_w):
+        if j < n_lam and lam[j] * work[j, 2] < -1e-9 * g_scale:
+            in_work[work[j, 1], work[j, 0]] = False
+        else:
+            work[keep] = work[j]
+            keep += 1
+    return keep
 
 
 @njit(cache=True, error_model="numpy")
@@ -432,18 +479,24 @@ def _restore(z, q, lo, hi, work, n_w):
     Steps along the projected directions keep them to rounding, but the long
     steps along directions without curvature multiply that rounding.
     """
-    done = np.zeros(n_w, dtype=np.bool_)
-    for j0 in range(n_w):
-        if done[j0]:
-            continue
-        t, idx, qa = _sample_entries(q, work, n_w, j0)
-        gap = np.empty(idx.size)
-        for a in range(idx.size):
-            j = idx[a]
+    order, starts = _by_sample(work, n_w)
+    for g in range(starts.size - 1):
+        qa = _group_rows(q, work, order, starts[g], starts[g + 1])
+        t = work[order[starts[g]], 0]
+        gap = np.empty(qa.shape[0])
+        for a in range(qa.shape[0]):
+            j = order[starts[g] + a]
             bound = lo[work[j, 1], t] if work[j, 2] > 0 else hi[work[j, 1], t]
-            gap[a] = bound - qa[a] @ np.ascontiguousarray(z[:, t])
-            done[j] = True
-        z[:, t] += qa.T @ _small_spd_solve(qa @ qa.T, gap)
+            acc = bound
+            for b in range(qa.shape[1]):
+                acc -= qa[a, b] * z[b, t]
+            gap[a] = acc
+        corr = _small_spd_solve(qa @ qa.T, gap)
+        for b in range(qa.shape[1]):
+            acc = 0.0
+            for a in range(qa.shape[0]):
+                acc += qa[a, b] * corr[a]
+            z[b, t] += acc
 
 
 @njit(cache=True, error_model="numpy")
@@ -501,26 +554,23 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
         else:
             schur_l = np.zeros((0, 0))
         tol = min(cg_tol_max, max(cg_tol, np.sqrt(max(rel_dec, 0.0))))
-        d, steps, flat = _pcg(grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg)
+        d, steps, flat, lam = _pcg(
+            grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg
+        )
         n_cg += steps
         dec = -_dot(grad, d)
         rel_dec = dec / scale_f
-        if rel_dec <= drop_tol and n_w > 0 and not flat:
-            mult = _multipliers(grad, q, work, n_w)
-            g_scale = np.abs(grad).max()
-            keep = 0
-            for j in range(n_w):
-                if mult[j] < -1e-9 * g_scale:
-                    in_work[work[j, 1], work[j, 0]] = False
-                else:
-                    work[keep] = work[j]
-                    keep += 1
-            if keep < n_w:
-                counts[1] += n_w - keep
-                n_w = keep
-                continue
-        if rel_dec <= dec_tol and not flat:
-            return z, work, n_w, it, n_cg, CONVERGED, counts
+        g_scale = np.abs(grad).max()
+        if flat and rel_dec <= dec_tol:
+            # A flat flag at this decrement is rounding (f changes by less than
+            # dec_tol * f per unit step along the direction): z solves the working
+            # set's problem, and lam are its multipliers.
+            kept = _drop_wrong_signs(lam, work, n_w, n_w, in_work, g_scale)
+            if kept == n_w:
+                return z, work, n_w, it, n_cg, CONVERGED, counts
+            counts[1] += n_w - kept
+            n_w = kept
+            continue
         # Ratio test: the largest step along d that keeps the other constraints.
         qd = q @ np.ascontiguousarray(d[:, :n_meas])
         qz = q @ np.ascontiguousarray(z[:, :n_meas])
@@ -558,13 +608,17 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
                 step *= 0.5
                 best = _ray_value(p_mat, cross, dd, step, r, c)
         elif rel_dec > 1e-9:
-            # Armijo backtracking from the Newton step.
+            # Armijo backtracking from the Newton step, with a slack for the rounding
+            # of f: through the Gram matrix, whose condition is 1e9-1e10, f carries
+            # errors of about 1e-12 f (a slack of 1e-13 f stalled a window on a
+            # blocking step of 1e-9, which never passed and so was never taken).
             while step > 1e-12:
                 trial = _ray_value(p_mat, cross, dd, step, r, c)
-                if trial <= f0 - 1e-4 * step * dec + 1e-13 * scale_f:
+                if trial <= f0 - 1e-4 * step * dec + 1e-11 * scale_f:
                     break
                 step *= 0.5
         z = z + step * d
+        n_step = n_w  # the entries the step's multipliers belong to
         if step == amax and block_i >= 0:
             work[n_w, 0] = block_t
             work[n_w, 1] = block_i
@@ -572,5 +626,18 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             in_work[block_i, block_t] = True
             n_w += 1
             counts[0] += 1
+        newton = step == 1.0 and not flat
+        if newton and rel_dec <= drop_tol and n_step > 0:
+            # z is now the full Newton step's point, whose multipliers lam are:
+            # drop the entries with the wrong sign (not one the step added).
+            kept = _drop_wrong_signs(lam, work, n_w, n_step, in_work, g_scale)
+            if kept < n_w:
+                counts[1] += n_w - kept
+                n_w = kept
+                _restore(z, q, lo, hi, work, n_w)
+                continue
         _restore(z, q, lo, hi, work, n_w)
+        if newton and rel_dec <= dec_tol and n_w == n_step:
+            # A full Newton step from a decrement of dec_tol leaves about dec_tol^2.
+            return z, work, n_w, it, n_cg, CONVERGED, counts
     return z, work, n_w, max_iter, n_cg, MAX_ITER, counts
