@@ -73,6 +73,8 @@ __all__ = [
     "ActiveOptions",
     "ActiveResult",
     "active_set_solve",
+    "feasible_start",
+    "gram_nuclear_norm",
     "CONVERGED",
     "MAX_ITER",
     "NOT_SMOOTH",
@@ -227,7 +229,148 @@ def active_set_solve(
     )
 
 
+def feasible_start(
+    z: NDArray[np.float64],
+    fits: NDArray[np.float64],
+    q: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    work: NDArray[np.int64],
+    n_trusted: int,
+    tol: float = 1e-9,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A feasible start and its working set from a guess ``z`` (warm start).
+
+    A sample among the first ``n_trusted`` (those the guess solved) that lies
+    in its box keeps its value and its entries of ``work``. Every other measured
+    sample moves from its least-squares fit ``fits[:, t]`` (feasible by the
+    bound rule) towards its value in ``z`` as far as its box allows, and the
+    blocking constraint, if any, joins the working set. Only entries that hold
+    with equality (to ``tol``) are returned. Compiled: in Python this cost a
+    fifth of a warm window at w = 30.
+
+    Parameters
+    ----------
+    z : ndarray, shape (k, L)
+        The guess (the previous solution, shifted).
+    fits : ndarray, shape (k, n_meas)
+        Per-sample least-squares fits, feasible.
+    q, lo, hi
+        As for :func:`active_set_solve`.
+    work : ndarray of int, shape (n, 3)
+        The guess's working set (sample, row, side).
+    n_trusted : int
+        Leading samples whose guess is a solution, not a prediction.
+    tol : float
+        Feasibility and equality tolerance, in bound units.
+
+    Returns
+    -------
+    z0 : ndarray, shape (k, L)
+    work0 : ndarray of int, shape (n0, 3)
+    """
+    z0, work0, n0 = _feasible_start(
+        np.array(z, dtype=np.float64),
+        np.ascontiguousarray(fits, dtype=np.float64),
+        np.ascontiguousarray(q, dtype=np.float64),
+        np.ascontiguousarray(lo, dtype=np.float64),
+        np.ascontiguousarray(hi, dtype=np.float64),
+        np.ascontiguousarray(np.asarray(work, dtype=np.int64).reshape(-1, 3)),
+        int(n_trusted),
+        float(tol),
+    )
+    return z0, work0[:n0].copy()
+
+
+def gram_nuclear_norm(z: NDArray[np.float64]) -> float:
+    """``||Hankel(z)||_*`` from the sample Gram matrix (the kernel's own ``f``).
+
+    Agrees with an SVD to about 1e-12 relative (the Gram matrix squares the
+    condition number), without forming the Hankel matrix: 0.1 instead of 0.3 ms
+    at w = 100.
+    """
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    n = z.shape[1]
+    r = (n + 1) // 2
+    return float(_value(z.T @ z, r, n - r + 1))
+
+
 # --------------------------------------------------------------------------- kernels
+
+
+@njit(cache=True, error_model="numpy")
+def _toward(z, t, goal, q, lo, hi):
+    """Move sample ``t`` of ``z`` (feasible) towards ``goal`` as far as its box allows.
+
+    Returns the blocking (row, side), row -1 when ``goal`` was reached; on a
+    block the sample is put exactly on the blocking bound.
+    """
+    m, k = q.shape
+    theta, row, side = 1.0, -1, 0
+    for i in range(m):
+        step, base = 0.0, 0.0
+        for a in range(k):
+            step += q[i, a] * (goal[a] - z[a, t])
+            base += q[i, a] * z[a, t]
+        if step < 0.0:
+            a_i = max((lo[i, t] - base) / step, 0.0)
+            if a_i < theta:
+                theta, row, side = a_i, i, 1
+        elif step > 0.0:
+            a_i = max((hi[i, t] - base) / step, 0.0)
+            if a_i < theta:
+                theta, row, side = a_i, i, -1
+    for a in range(k):
+        z[a, t] += theta * (goal[a] - z[a, t])
+    if row >= 0:
+        bound = lo[row, t] if side > 0 else hi[row, t]
+        acc, nrm = bound, 0.0
+        for a in range(k):
+            acc -= q[row, a] * z[a, t]
+            nrm += q[row, a] * q[row, a]
+        for a in range(k):
+            z[a, t] += q[row, a] * (acc / nrm)
+    return row, side
+
+
+@njit(cache=True, error_model="numpy")
+def _feasible_start(z, fits, q, lo, hi, work, n_trusted, tol):
+    m, n_meas = lo.shape
+    qz = q @ np.ascontiguousarray(z[:, :n_meas])
+    ok = np.zeros(n_meas, dtype=np.bool_)
+    for t in range(min(n_trusted, n_meas)):
+        inside = True
+        for i in range(m):
+            if qz[i, t] < lo[i, t] - tol or qz[i, t] > hi[i, t] + tol:
+                inside = False
+        ok[t] = inside
+    out = np.zeros((work.shape[0] + n_meas, 3), dtype=np.int64)
+    n = 0
+    for j in range(work.shape[0]):
+        if work[j, 0] < n_meas and ok[work[j, 0]]:
+            out[n] = work[j]
+            n += 1
+    for t in range(n_meas):
+        if ok[t]:
+            continue
+        goal = z[:, t].copy()
+        z[:, t] = fits[:, t]
+        row, side = _toward(z, t, goal, q, lo, hi)
+        if row >= 0:
+            out[n, 0], out[n, 1], out[n, 2] = t, row, side
+            n += 1
+    # Keep only the entries that hold with equality (a rescaled sample may not).
+    held = 0
+    for j in range(n):
+        t, i = out[j, 0], out[j, 1]
+        value = q[i] @ np.ascontiguousarray(z[:, t])
+        bound = lo[i, t] if out[j, 2] > 0 else hi[i, t]
+        if abs(value - bound) <= tol:
+            out[held] = out[j]
+            held += 1
+    return z, out, held
+
+
 
 
 @njit(cache=True, error_model="numpy")

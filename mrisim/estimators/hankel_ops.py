@@ -141,15 +141,29 @@ class ReducedObservation:
 
 
 def reduce_observation(b: NDArray[np.float64]) -> ReducedObservation:
-    """Thin QR of ``B``; raises ValueError if ``B`` lacks full column rank."""
+    """Thin QR of ``B``; raises ValueError if ``B`` lacks full column rank.
+
+    The result is cached by the bytes of ``B`` (an estimator asks for the same
+    ``B`` at every window, and the QR was a tenth of the Python time of a
+    window at w = 30); its arrays are read-only.
+    """
     b = np.asarray(b, dtype=np.float64)
     if b.ndim != 2 or b.shape[0] < b.shape[1]:
         raise ValueError(f"B: expected an (m, n) matrix with m >= n, got shape {b.shape}")
+    return _reduce_cached(b.shape, np.ascontiguousarray(b).tobytes())
+
+
+@lru_cache(maxsize=16)
+def _reduce_cached(shape: tuple[int, int], data: bytes) -> ReducedObservation:
+    b = np.frombuffer(data, dtype=np.float64).reshape(shape)
     if b.shape[0] == b.shape[1] and np.array_equal(b, np.eye(b.shape[0])):
         eye = np.eye(b.shape[0])
+        eye.setflags(write=False)
         return ReducedObservation(q=eye, r=eye, identity=True)
     q, r = np.linalg.qr(b, mode="reduced")
     diag = np.abs(np.diag(r))
     if diag.min() <= 1e-10 * max(diag.max(), 1e-300):
         raise ValueError("B: the observation matrix must have full column rank")
+    q.setflags(write=False)
+    r.setflags(write=False)
     return ReducedObservation(q=q, r=r, identity=False)

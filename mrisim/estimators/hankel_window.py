@@ -27,9 +27,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
 
-from mrisim.estimators.hankel_active import ActiveOptions, active_set_solve
+from mrisim.estimators.hankel_active import (
+    ActiveOptions,
+    active_set_solve,
+    feasible_start,
+    gram_nuclear_norm,
+)
 from mrisim.estimators.hankel_admm import AdmmOptions, AdmmState, admm_solve, initial_state
-from mrisim.estimators.hankel_ops import hankel, nuclear_norm, reduce_observation
+from mrisim.estimators.hankel_ops import reduce_observation
 from mrisim.estimators.hankel_smooth import ipm_solve
 
 SOLVERS = ("active", "admm", "ipm")
@@ -367,7 +372,7 @@ def solve_window(
         z_out = _future(fits, horizon) * scale
         converged = False
     x = z_out if red.identity else solve_triangular(red.r, z_out, lower=False)
-    objective = nuclear_norm(hankel(z_out))
+    objective = gram_nuclear_norm(z_out)
     return WindowResult(
         x=x,
         objective=objective,
@@ -382,34 +387,6 @@ def solve_window(
 def _future(z: NDArray[np.float64], horizon: int) -> NDArray[np.float64]:
     """The measured samples' trajectory with ``horizon`` copies of the last one appended."""
     return np.concatenate([z, np.repeat(z[:, -1:], horizon, axis=1)], axis=1)
-
-
-def _toward(
-    start: NDArray[np.float64],
-    goal: NDArray[np.float64],
-    q: NDArray[np.float64],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], tuple[int, int] | None]:
-    """The point of the segment from a feasible ``start`` to ``goal`` furthest along it
-    inside ``lo <= Q z <= hi``, and the blocking (row, side), if any."""
-    step = q @ (goal - start)
-    base = q @ start
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a_lo = np.where(step < 0, (lo - base) / step, np.inf)
-        a_hi = np.where(step > 0, (hi - base) / step, np.inf)
-    a_lo, a_hi = np.maximum(a_lo, 0.0), np.maximum(a_hi, 0.0)
-    i_lo, i_hi = int(np.argmin(a_lo)), int(np.argmin(a_hi))
-    theta = min(a_lo[i_lo], a_hi[i_hi])
-    if theta >= 1.0:
-        return goal.copy(), None
-    blocking = (i_lo, 1) if a_lo[i_lo] <= a_hi[i_hi] else (i_hi, -1)
-    point = start + theta * (goal - start)
-    # On the boundary exactly, so that the constraint can join the working set.
-    row = q[blocking[0]]
-    bound = lo[blocking[0]] if blocking[1] > 0 else hi[blocking[0]]
-    point = point + row * ((bound - row @ point) / (row @ row))
-    return point, blocking
 
 
 def _snap_to_admm_bounds(
@@ -458,29 +435,14 @@ def _active_start(
     constraint joins the working set. Only entries that hold with equality are
     kept. The fits alone (empty working set) when there is no warm state.
     """
-    n_meas = lo.shape[1]
     if warm is None:
         return _future(fits, horizon), np.zeros((0, 3), dtype=np.int64)
-    z = warm.z.copy()
-    tol = 1e-9
-    n_old = n_meas - warm.fresh
+    z = warm.z
+    n_old = lo.shape[1] - warm.fresh
     if warm.work is None and warm.admm is not None:
+        z = z.copy()
         z[:, :n_old], guessed = _snap_to_admm_bounds(z[:, :n_old], warm.admm.s, q, lo, hi)
+        work = np.array(guessed, dtype=np.int64).reshape(-1, 3)
     else:
-        guessed = [] if warm.work is None else [tuple(row) for row in warm.work]
-    qz = q @ z[:, :n_meas]
-    ok = np.all((qz >= lo - tol) & (qz <= hi + tol), axis=0)
-    ok[n_old:] = False  # guesses (the old prediction), not solutions
-    work = [row for row in guessed if ok[row[0]]]
-    for t in np.flatnonzero(~ok):
-        z[:, t], blocking = _toward(fits[:, t], z[:, t], q, lo[:, t], hi[:, t])
-        if blocking is not None:
-            work.append((int(t), blocking[0], blocking[1]))
-    # Keep only the entries that hold with equality (a rescaled or snapped sample may not).
-    qz = q @ z[:, :n_meas]
-    held = [
-        (t, i, side)
-        for t, i, side in work
-        if abs(qz[i, t] - (lo[i, t] if side > 0 else hi[i, t])) <= tol
-    ]
-    return z, np.array(held, dtype=np.int64).reshape(-1, 3)
+        work = np.zeros((0, 3), dtype=np.int64) if warm.work is None else warm.work
+    return feasible_start(z, fits, q, lo, hi, work, n_old)
