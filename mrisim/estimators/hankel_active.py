@@ -83,6 +83,12 @@ __all__ = [
 
 CONVERGED, MAX_ITER, NOT_SMOOTH, NUMERICAL = 0, 1, 2, 3
 _RANK_TOL = 1e-10
+# Forcing term of the inexact Newton steps: CG stops at a relative residual of
+# rel_dec ** (1/4), i.e. sqrt of the (scaled) gradient norm, the superlinear
+# choice of Nocedal and Wright (Algorithm 7.1). rel_dec ** (1/2) (quadratic)
+# took twice the CG steps for the same iterations; a fixed 0.3 left errors 10x
+# larger.
+_FORCING_POWER = 0.25
 
 
 @dataclass(frozen=True)
@@ -108,7 +114,8 @@ class ActiveOptions:
         windows, 1e-8 / 1e-5 moved the predicted sample by at most 3e-5 bound
         units (about 3e-6 mm) and saved a third of the time of 1e-10 / 1e-8.
     cg_tol : float
-        Smallest relative CG tolerance (on the preconditioned residual norm).
+        Smallest relative CG tolerance (on the preconditioned residual norm);
+        in between, it is the last relative decrement to the power 1/4.
     cg_tol_max : float
         Largest one, used far from the solution (0.3 was a little faster than
         0.01 at w = 30, as accurate).
@@ -696,7 +703,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             schur_l = np.linalg.cholesky(schur)
         else:
             schur_l = np.zeros((0, 0))
-        tol = min(cg_tol_max, max(cg_tol, np.sqrt(max(rel_dec, 0.0))))
+        tol = min(cg_tol_max, max(cg_tol, max(rel_dec, 0.0) ** _FORCING_POWER))
         d, steps, flat, lam = _pcg(
             grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg
         )
