@@ -141,14 +141,21 @@ def _window(seed: int, w: int, start: int = 20):
     return y, setup.observation_matrix, setup.noise_sigma, start
 
 
-@pytest.mark.parametrize(("seed", "w"), [(3, 6), (4, 12)])
-def test_from_the_fits_alone_it_reaches_cvxpys_optimum(seed, w):
-    """No warm start, no ADMM: the fits and an empty working set (the flat-direction path)."""
+@pytest.mark.parametrize(
+    ("seed", "w", "backtracks"), [(3, 6, False), (4, 12, False), (7, 12, True)]
+)
+def test_from_the_fits_alone_it_reaches_cvxpys_optimum(seed, w, backtracks):
+    """No warm start, no ADMM: the fits and an empty working set (the flat-direction path).
+
+    Seed 7 also takes steps whose deferred Armijo test fails (the solver goes
+    back to their start and backtracks).
+    """
     y_all, b, sigma, start = _window(seed, w)
     y = y_all[start : start + w + 1]
     red, e, scale, lo, hi, z0 = _scaled(y, b, sigma)
     out = active_set_solve(z0, red.q, lo, hi, options=ActiveOptions(max_iter=400))
     assert out.status == CONVERGED and out.added > 0
+    assert (out.backtracked > 0) == backtracks
     x_ref, obj_ref = cvxpy_window(y, b, e, 1)
     z = out.z * scale
     assert abs(_nuclear(z) - obj_ref) <= 1e-5 * obj_ref

@@ -153,6 +153,9 @@ class ActiveResult:
         Constraints that joined and left the working set.
     flat : int
         Iterations that searched along a direction without curvature.
+    backtracked : int
+        Steps whose Armijo test (deferred to the next iteration's ``f``) failed,
+        so that the solver went back and backtracked along them.
     """
 
     z: NDArray[np.float64]
@@ -163,6 +166,7 @@ class ActiveResult:
     added: int = 0
     dropped: int = 0
     flat: int = 0
+    backtracked: int = 0
 
     @property
     def converged(self) -> bool:
@@ -233,6 +237,7 @@ def active_set_solve(
         added=int(counts[0]),
         dropped=int(counts[1]),
         flat=int(counts[2]),
+        backtracked=int(counts[3]),
     )
 
 
@@ -376,8 +381,6 @@ def _feasible_start(z, fits, q, lo, hi, work, n_trusted, tol):
             out[held] = out[j]
             held += 1
     return z, out, held
-
-
 
 
 @njit(cache=True, error_model="numpy")
@@ -650,6 +653,27 @@ def _restore(z, q, lo, hi, work, n_w):
 
 
 @njit(cache=True, error_model="numpy")
+def _backtrack(p_mat, z, d, step, f0, dec, scale_f, r, c):
+    """Armijo backtracking along ``d`` from ``step``, halving.
+
+    The slack follows the rounding of f: through the Gram matrix, whose
+    condition is 1e9-1e10, f carries errors of about 1e-12 f (a slack of
+    1e-13 f stalled a window on a blocking step of 1e-9, which never passed
+    and so was never taken).
+    """
+    # f along the ray, with P(z + a d) = P + a (Z^T D + D^T Z) + a^2 D^T D.
+    cross = z.T @ d
+    cross = cross + cross.T
+    dd = d.T @ d
+    while step > 1e-12:
+        trial = _ray_value(p_mat, cross, dd, step, r, c)
+        if trial <= f0 - 1e-4 * step * dec + 1e-11 * scale_f:
+            break
+        step *= 0.5
+    return step
+
+
+@njit(cache=True, error_model="numpy")
 def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_max, max_cg):
     k, n_samples = z0.shape
     m, n_meas = lo.shape
@@ -668,17 +692,40 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
     for i in range(m):
         for t in range(n_meas):
             if qz[i, t] < lo[i, t] - 1e-9 or qz[i, t] > hi[i, t] + 1e-9:
-                return z, work, n_w, 0, 0, NUMERICAL, np.zeros(3, dtype=np.int64)
+                return z, work, n_w, 0, 0, NUMERICAL, np.zeros(4, dtype=np.int64)
     n_cg = 0
-    counts = np.zeros(3, dtype=np.int64)  # constraints added, dropped; flat directions
+    counts = np.zeros(4, dtype=np.int64)  # added, dropped; flat directions; backtracks
     rel_dec = 1.0
+    # The step whose Armijo test is pending, and what backtracking it needs.
+    pending = False
+    z_prev, p_prev, d_prev = z, z.T @ z, z
+    f_prev, dec_prev, step_prev, scale_prev = 0.0, 0.0, 0.0, 1.0
+    n_w_prev = 0
+    work_prev = work[:0].copy()
     for it in range(1, max_iter + 1):
         p_mat = z.T @ z
         lam, v = np.linalg.eigh(_shift_down(p_mat, r, c))
         s = np.sqrt(np.maximum(lam, 0.0))
+        f0 = s.sum()
+        if pending:
+            pending = False
+            if f0 > f_prev - 1e-4 * step_prev * dec_prev + 1e-11 * scale_prev:
+                # The last step decreased f too little: back to where it started
+                # (and to its working set), and backtrack along it.
+                z, n_w = z_prev, n_w_prev
+                work[:n_w] = work_prev
+                in_work[:, :] = False
+                for j in range(n_w):
+                    in_work[work[j, 1], work[j, 0]] = True
+                step = _backtrack(
+                    p_prev, z, d_prev, 0.5 * step_prev, f_prev, dec_prev, scale_prev, r, c
+                )
+                counts[3] += 1
+                z = z + step * d_prev
+                _restore(z, q, lo, hi, work, n_w)
+                continue
         if not s.min() > _RANK_TOL * s.max():
             return z, work, n_w, it, n_cg, NOT_SMOOTH, counts
-        f0 = s.sum()
         scale_f = max(f0, 1.0)
         kmat = _shift_up((v / s) @ v.T, r, n_samples)
         grad = z @ kmat
@@ -739,14 +786,14 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
                     if a < amax:
                         amax, block_i, block_t, block_side = a, i, t, -1
         step = min(1.0, amax)
-        # f along the ray, with P(z + a d) = P + a (Z^T D + D^T Z) + a^2 D^T D.
-        cross = z.T @ d
-        cross = cross + cross.T
-        dd = d.T @ d
         if flat:
             counts[2] += 1
             # No curvature: the Newton length means nothing. Double the step while
             # f falls (it is convex along the ray), up to the blocking step.
+            # f along the ray, with P(z + a d) = P + a (Z^T D + D^T Z) + a^2 D^T D.
+            cross = z.T @ d
+            cross = cross + cross.T
+            dd = d.T @ d
             best = _ray_value(p_mat, cross, dd, step, r, c)
             while best < f0 and step < amax:
                 longer = min(2.0 * step, amax)
@@ -757,16 +804,17 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             while best >= f0 and step > 1e-12:
                 step *= 0.5
                 best = _ray_value(p_mat, cross, dd, step, r, c)
+        elif rel_dec > dec_tol:
+            # Armijo's test of this step is the next iteration's f (which its
+            # eigendecomposition gives anyway): one eigvalsh saved per iteration.
+            pending = True
+            z_prev, p_prev, d_prev = z, p_mat, d
+            f_prev, dec_prev, step_prev, scale_prev = f0, dec, step, scale_f
+            n_w_prev = n_w
+            work_prev = work[:n_w].copy()
         elif rel_dec > 1e-9:
-            # Armijo backtracking from the Newton step, with a slack for the rounding
-            # of f: through the Gram matrix, whose condition is 1e9-1e10, f carries
-            # errors of about 1e-12 f (a slack of 1e-13 f stalled a window on a
-            # blocking step of 1e-9, which never passed and so was never taken).
-            while step > 1e-12:
-                trial = _ray_value(p_mat, cross, dd, step, r, c)
-                if trial <= f0 - 1e-4 * step * dec + 1e-11 * scale_f:
-                    break
-                step *= 0.5
+            # A step that may end the solve is tested now.
+            step = _backtrack(p_mat, z, d, step, f0, dec, scale_f, r, c)
         z = z + step * d
         n_step = n_w  # the entries the step's multipliers belong to
         if step == amax and block_i >= 0:
