@@ -10,8 +10,10 @@ h = 1. Motion: still, a nod (rotation about x) with a shift, still again.
 
 Each run also times the ADMM (``baseline``) on the same predictions, so the
 speed-up is measured in one run, and (not with ``--quick``) compares the
-first three warm predictions of the solver with a tight ADMM solve
-(``tol = 1e-9``), the "fully converged optimum" of the issue.
+solver's predictions with the "fully converged optimum" of the issue: the
+first three warm ones with a tight ADMM solve (``tol = 1e-9``;
+``max_error_deg/mm``), and all the timed ones with the active-set solver at
+tight tolerances (``dec_tol = 1e-14``, CG to 1e-10; ``chain_error_deg/mm``).
 
 BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1`` unless already set):
 on this 2-core machine shared with other jobs, a threaded 52 x 52 ``eigh``
@@ -33,6 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrisim.estimators.hankel import HankelEstimator, feasible_bounds  # noqa: E402
+from mrisim.estimators.hankel_active import ActiveOptions  # noqa: E402
 from mrisim.estimators.hankel_window import SOLVERS  # noqa: E402
 from mrisim.pose import rotation_angle_deg  # noqa: E402
 from mrisim.tracking import TrackerConfig, simulate_tracking  # noqa: E402
@@ -73,10 +76,19 @@ def _cvxpy_ms(setup, samples, w, start):
     return (time.perf_counter() - t0) * 1e3
 
 
-def _accuracy(setup, samples, w, start, n, solver):
-    """Largest prediction error (deg, mm) of ``n`` warm predictions against ADMM at 1e-9."""
+TIGHT = ActiveOptions(dec_tol=1e-14, drop_tol=1e-10, cg_tol=1e-10, cg_tol_max=1e-10, max_cg=2000)
+
+
+def _accuracy(setup, samples, w, start, n, solver, reference="admm"):
+    """Largest prediction error (deg, mm) of ``n`` warm predictions against a tight solve.
+
+    ``reference``: ``"admm"`` (tol 1e-9) or ``"active"`` (the :data:`TIGHT` options).
+    """
     est = HankelEstimator(window=w, solver=solver)
-    ref = HankelEstimator(window=w, solver="admm", tol=1e-9, max_iter=200_000)
+    if reference == "admm":
+        ref = HankelEstimator(window=w, solver="admm", tol=1e-9, max_iter=200_000)
+    else:
+        ref = HankelEstimator(window=w, active_options=TIGHT)
     est.reset(setup)
     ref.reset(setup)
     deg, mm = [], []
@@ -90,8 +102,12 @@ def _accuracy(setup, samples, w, start, n, solver):
     return max(deg), max(mm)
 
 
+def _n_warm(quick: bool) -> int:
+    return 6 if quick else 30
+
+
 def _timings(setup, samples, w, start, quick, solver):
-    n_warm = 6 if quick else (30 if w <= 30 else 10)
+    n_warm = _n_warm(quick)
     n_cold = 2 if quick else (6 if w <= 30 else 3)
     est = HankelEstimator(window=w, solver=solver)
     warm_ms, iters = _time_predictions(est, setup, samples, start, n_warm)
@@ -121,6 +137,9 @@ def run(quick: bool, solver: str = "active") -> dict:
         if not quick:
             deg, mm = _accuracy(setup, samples, w, start, 3, solver)
             out[str(w)]["max_error_deg"], out[str(w)]["max_error_mm"] = deg, mm
+            if solver == "active":
+                deg, mm = _accuracy(setup, samples, w, start, _n_warm(quick), solver, "active")
+                out[str(w)]["chain_error_deg"], out[str(w)]["chain_error_mm"] = deg, mm
         if solver != "admm":
             base[str(w)] = _timings(setup, samples, w, start, quick, "admm")
     result = {"solver": solver, "w": out}
@@ -145,20 +164,22 @@ def main() -> None:
     print(f"solver {result['solver']}; 'admm x': the ADMM's warm median over this one, same run")
     print(
         f"{'w':>4} {'warm med ms':>12} {'warm p95 ms':>12} {'cold med ms':>12} "
-        f"{'iterations':>10} {'fallbacks':>9} {'max deg':>8} {'max mm':>8} {'cvxpy ms':>9} "
-        f"{'admm ms':>8} {'admm x':>7}"
+        f"{'iterations':>10} {'fallbacks':>9} {'max deg':>8} {'max mm':>8} {'chain deg':>9} "
+        f"{'chain mm':>8} {'cvxpy ms':>9} {'admm ms':>8} {'admm x':>7}"
     )
     for w, row in result["w"].items():
         cvx = "-" if row["cvxpy_ms"] is None else f"{row['cvxpy_ms']:.0f}"
         deg = f"{row['max_error_deg']:.4f}" if "max_error_deg" in row else "-"
         mm = f"{row['max_error_mm']:.4f}" if "max_error_mm" in row else "-"
+        cdeg = f"{row['chain_error_deg']:.1e}" if "chain_error_deg" in row else "-"
+        cmm = f"{row['chain_error_mm']:.1e}" if "chain_error_mm" in row else "-"
         admm = base.get(w, {}).get("warm_median_ms")
         admm_ms = "-" if admm is None else f"{admm:.1f}"
         ratio = "-" if admm is None else f"{admm / row['warm_median_ms']:.1f}"
         print(
             f"{w:>4} {row['warm_median_ms']:12.1f} {row['warm_p95_ms']:12.1f} "
             f"{row['cold_median_ms']:12.1f} {row['iterations']:10.0f} {row['fallbacks']:9d} "
-            f"{deg:>8} {mm:>8} {cvx:>9} {admm_ms:>8} {ratio:>7}"
+            f"{deg:>8} {mm:>8} {cdeg:>9} {cmm:>8} {cvx:>9} {admm_ms:>8} {ratio:>7}"
         )
 
 

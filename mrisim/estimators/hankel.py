@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mrisim.estimators.base import register
+from mrisim.estimators.hankel_active import ActiveOptions
 from mrisim.estimators.hankel_admm import AdmmOptions
 from mrisim.estimators.hankel_window import (
     SOLVERS,
@@ -61,7 +62,7 @@ def _positive(name: str, value: object, kind: type = float) -> None:
 
 @register("hankel")
 class HankelEstimator:
-    """Windowed Hankel nuclear-norm prediction (Ayazoglu-Sznaier ADMM).
+    """Windowed Hankel nuclear-norm prediction (the paper's estimator).
 
     Parameters
     ----------
@@ -104,6 +105,10 @@ class HankelEstimator:
         ``"admm"``: the ADMM to ``tol``; ``"ipm"``: the primal-dual interior
         point with the dense nuclear-norm Hessian, slow beyond w = 10
         (:mod:`mrisim.estimators.hankel_smooth`).
+    active_options : ActiveOptions, optional
+        Tolerances of the active-set solver (Python API only; scenario files
+        use the defaults). ``benchmarks/bench_hankel.py`` uses tight ones for
+        its reference.
     """
 
     name = "hankel"
@@ -123,6 +128,7 @@ class HankelEstimator:
         warm_start: bool = True,
         max_horizon: int | None = None,
         solver: str = "active",
+        active_options: ActiveOptions | None = None,
     ) -> None:
         if not (isinstance(window, int) and not isinstance(window, bool)) or window < 2:
             raise ValueError(f"window must be an even integer >= 2, got {window!r}")
@@ -161,6 +167,9 @@ class HankelEstimator:
         )
         self.warm_start = warm_start
         self.solver = solver
+        if active_options is not None and not isinstance(active_options, ActiveOptions):
+            raise ValueError(f"active_options must be an ActiveOptions, got {active_options!r}")
+        self.active_options = active_options
         self.max_horizon = max_horizon
         self._setup: TrackerSetup | None = None
         self.iterations: list[int] = []
@@ -230,6 +239,7 @@ class HankelEstimator:
             tol=self.tol,
             options=self.options,
             solver=self.solver,
+            active_options=self.active_options,
         )
         self.iterations.append(result.iterations)
         self.methods.append(result.method)
