@@ -20,6 +20,8 @@ from mrisim.estimators.hankel_active import (
     _shift_down,
     _shift_up,
     active_set_solve,
+    feasible_start,
+    gram_nuclear_norm,
 )
 from mrisim.estimators.hankel_ops import hankel, hankel_adjoint, reduce_observation
 from mrisim.estimators.hankel_reference import cvxpy_window
@@ -50,6 +52,12 @@ def _model(z: np.ndarray):
     kmat = _shift_up((v / s) @ v.T, r, n)
     gamma = -1.0 / (s[:, None] * s[None, :] * (s[:, None] + s[None, :]))
     return kmat, v, gamma, r, c
+
+
+@pytest.mark.parametrize("n", [3, 12, 31])
+def test_the_gram_nuclear_norm_is_the_svds(n):
+    z = np.random.default_rng(n).standard_normal((12, n)) * 50.0 + 300.0
+    assert gram_nuclear_norm(z) == pytest.approx(_nuclear(z), rel=1e-11)
 
 
 @pytest.mark.parametrize("n", [2, 3, 8, 11, 32])
@@ -99,6 +107,40 @@ def test_projection_keeps_the_working_rows_and_is_self_adjoint():
     # the reset residual differs from r by a combination of the working rows only
     diff = reset - r1
     assert np.abs(np.delete(diff, wt, axis=1)).max() == 0.0
+
+
+def test_feasible_start_keeps_solved_samples_and_moves_the_rest_to_their_boxes():
+    # Hand computation for each moved sample: the largest theta in [0, 1] with
+    # lo <= Q (fit + theta (goal - fit)) <= hi, by brute force over a fine grid.
+    rng = np.random.default_rng(5)
+    q = np.linalg.qr(rng.standard_normal((6, 4)))[0]
+    fits = rng.standard_normal((4, 5))
+    lo, hi = q @ fits - 0.3, q @ fits + 0.3  # the fits are feasible
+    goal = fits + rng.standard_normal((4, 6))[:, :5]
+    goal[:, 1] = fits[:, 1] + 0.01  # inside its box
+    z = np.concatenate([goal, goal[:, -1:]], axis=1)  # one free sample after them
+    inside = lo[:, 1] + 1e-12 < q @ goal[:, 1]
+    row = int(np.flatnonzero(inside)[0])
+    lo[row, 1] = q[row] @ goal[:, 1]  # sample 1 sits on one bound
+    work = np.array([[1, row, 1], [3, 0, 1]])  # the entry on sample 3 is stale
+    z0, work0 = feasible_start(z, fits, q, lo, hi, work, n_trusted=3)
+    np.testing.assert_array_equal(z0[:, 1], z[:, 1])  # trusted and inside: kept
+    np.testing.assert_array_equal(z0[:, 5], z[:, 5])  # the free sample is untouched
+    assert [1, row, 1] in work0.tolist() and [3, 0, 1] not in work0.tolist()
+    grid = np.linspace(0.0, 1.0, 200_001)
+    for t in (0, 2, 3, 4):
+        path = fits[:, t, None] + grid * (goal[:, t] - fits[:, t])[:, None]
+        ok = np.all((q @ path >= lo[:, t, None]) & (q @ path <= hi[:, t, None]), axis=0)
+        theta = grid[np.argmin(ok)] if not ok.all() else 1.0
+        along = z0[:, t] - fits[:, t]
+        share = along @ (goal[:, t] - fits[:, t]) / np.sum((goal[:, t] - fits[:, t]) ** 2)
+        assert abs(share - theta) < 1e-4
+        qz = q @ z0[:, t]
+        assert np.all(qz >= lo[:, t] - 1e-9) and np.all(qz <= hi[:, t] + 1e-9)
+        if theta < 1.0:  # blocked: the blocking bound holds exactly and is in the set
+            (entry,) = [e for e in work0.tolist() if e[0] == t]
+            bound = lo[entry[1], t] if entry[2] > 0 else hi[entry[1], t]
+            assert abs(qz[entry[1]] - bound) < 1e-12
 
 
 def _kkt_residual(z, q, lo, hi):

@@ -25,18 +25,32 @@ active (about 2 of the 18 per sample at w = 30). This solver exploits both:
 - **Active set.** A primal active-set method: the iterate stays feasible;
   each iteration takes a Newton step on the constraints of the working set
   (as equalities), computed by projected preconditioned CG (Gould, Hribar and
-  Nocedal, SIAM J. Sci. Comput. 23, 2001, with their residual reset), stops
-  at the first blocking constraint (which joins the working set), and, once
-  the equality-constrained problem is solved to ``drop_tol``, drops the
-  constraints whose multiplier has the wrong sign. It stops at a KKT point:
-  Newton decrement below ``dec_tol`` (relative to ``f``) and every
-  multiplier of the right sign.
+  Nocedal, SIAM J. Sci. Comput. 23, 2001, with their residual reset), and
+  stops at the first blocking constraint (which joins the working set).
+- **Multipliers of the step.** The residual resets of the projected CG add up
+  to the multipliers of the point ``z + d`` (``g + H d = A^T lam``). After a
+  full Newton step whose decrement was below ``drop_tol`` (1e-5 of ``f``),
+  the entries whose multiplier has the wrong sign are dropped. Multipliers
+  computed at ``z`` instead are off by the whole step: with them, drops had
+  to wait for a decrement of 1e-10, or the working set cycled.
+- **End.** A full, unblocked Newton step from a decrement below ``dec_tol``
+  (1e-8 of ``f``) whose multipliers all have the right sign is taken, and the
+  solve ends: the step leaves a decrement of about ``dec_tol^2``, so no
+  further iteration is spent confirming it.
+- **Inexact Newton.** CG stops at a relative residual of the last relative
+  decrement to the power 1/4 (the square root of the gradient norm, Nocedal
+  and Wright's superlinear choice), within [``cg_tol``, ``cg_tol_max``].
+  With the spectrum in [0.16, 1] even a loose solve estimates the decrement
+  within a factor of about 2.
+- **Line search.** Armijo's test of a step is the next iteration's ``f``,
+  which its eigendecomposition gives anyway; a failed test goes back to the
+  step's start and working set and backtracks. Steps that may end the solve
+  are tested at once.
 - **Warm start.** The previous window's optimum, shifted one sample, is
   feasible for the new window except for the newest sample, which starts at
   its least-squares fit (feasible by the bound rule) moved towards the
-  previous prediction as far as its box allows; the working set is shifted
-  alike. A few iterations then suffice.
-
+  previous prediction as far as its box allows (:func:`feasible_start`); the
+  working set is shifted alike. A few iterations then suffice.
 - **Directions without curvature.** ``f`` is 1-homogeneous (flat along
   ``z``), and with few active constraints the working set's null space holds
   directions of (almost) no curvature. CG detects them (a step without
@@ -47,11 +61,19 @@ active (about 2 of the 18 per sample at w = 30). This solver exploits both:
   the long steps would otherwise carry rounding off them, which showed up as
   spurious flat directions and descent below the optimum.
 
-The CG tolerance follows the Newton decrement (inexact Newton): ``sqrt`` of
-the relative decrement, at most ``cg_tol_max`` and at least ``cg_tol``.
-Measured on a nod (``benchmarks/bench_hankel.py``): 11-19 iterations and
-about 120-140 CG steps a warm window; 1.9 / 4.1 / 10.6 / 26.4 ms at
-w = 10 / 30 / 60 / 100, 4-17 times faster than the ADMM in the same run.
+Measured on a nod (``benchmarks/bench_hankel.py``): 8-14 iterations and
+30-40 CG steps a warm window; 1.0 / 1.7 / 3.6 / 9.5 ms a prediction at
+w = 10 / 30 / 60 / 100, 8-60 times faster than the ADMM in the same run, and
+within 2e-5 deg / mm of a solve at tight tolerances. Per iteration at
+w = 100 the fixed costs are a 52 x 52 ``eigh`` (0.2 ms), the inverse of K
+(0.15 ms) and the Cholesky factor of the working set's Schur complement
+(0.1 ms); a Hessian product with its projection costs about 85 us.
+
+Tried and left out: a lagged preconditioner (K and its Schur factor kept for
+the whole window, the factor bordered for each added constraint) needed
+25-45% more CG steps than it saved; inner iterations on one model after a
+blocking step (the gradient moved along the model, no new linearisation)
+doubled the constraints added and dropped and ran 1.5-2x slower.
 The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
 input gives the same output bit for bit).
 
@@ -468,7 +490,7 @@ def _chol_solve(lower: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def _project(r_in, kinv, qa, wt, schur_l):
-    """``(P r, r - A^T lam, lam)``: the preconditioned projection and the reset residual.
+    """``(P r, r - A^T lam, lam)``: the projection, the reset residual and the multipliers.
 
     ``P r = M^{-1} (r - A^T lam)`` with ``M = K kron I`` and ``lam`` such that
     ``A P r = 0``, ``A`` the working-set rows (``qa[j]`` on sample ``wt[j]``).

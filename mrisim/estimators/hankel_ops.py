@@ -30,7 +30,6 @@ __all__ = [
     "hankel_adjoint",
     "antidiagonal_counts",
     "gram_svt",
-    "nuclear_norm",
     "ReducedObservation",
     "reduce_observation",
 ]
@@ -78,16 +77,6 @@ def _gram_eig(m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.f
     """Singular values and right singular vectors of a tall matrix via its Gram matrix."""
     lam, v = np.linalg.eigh(m.T @ m)
     return np.sqrt(np.maximum(lam, 0.0)), v
-
-
-def nuclear_norm(h: NDArray[np.float64]) -> float:
-    """Nuclear norm of a (k, r, c) Hankel array (sum of singular values)."""
-    mat = h.reshape(-1, h.shape[-1])
-    if mat.shape[0] >= mat.shape[1]:
-        s, _ = _gram_eig(mat)
-    else:
-        s, _ = _gram_eig(mat.T)
-    return float(s.sum())
 
 
 def gram_svt(h: NDArray[np.float64], threshold: float) -> tuple[NDArray[np.float64], float]:
