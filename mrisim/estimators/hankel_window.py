@@ -22,8 +22,10 @@ problem stays the paper's wherever the paper's problem is well defined.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import solve_triangular
 
@@ -126,7 +128,8 @@ class WindowResult:
         ``horizon`` future ones (12 x L for the tracker's B; m x L when B is the
         identity).
     objective : float
-        Nuclear norm of the block-Hankel matrix of ``B x``.
+        Nuclear norm of the block-Hankel matrix of ``B x`` (computed when first
+        read: the estimator never reads it, and at w = 100 it cost 0.1 ms).
     iterations : int
         Solver iterations.
     converged : bool
@@ -141,12 +144,20 @@ class WindowResult:
     """
 
     x: NDArray[np.float64]
-    objective: float
     iterations: int
     converged: bool
     warm: WarmStart
     eps: NDArray[np.float64]
     method: str = "admm"
+
+    @cached_property
+    def objective(self) -> float:
+        """Nuclear norm of the block-Hankel matrix of ``B x``.
+
+        ``Hankel(B x) = (I kron Q) Hankel(z)`` with orthonormal ``Q``, so it is
+        that of the reduced trajectory ``z`` (in the units of ``y``).
+        """
+        return gram_nuclear_norm(self.warm.z) * self.warm.scale
 
 
 def sample_fits(y: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -204,6 +215,66 @@ def _raise_bounds(
     e = e * np.maximum(need, 1.0)
     e[~np.isfinite(y)] = np.inf
     return e
+
+
+@njit(cache=True)
+def _scaled_box(y, fitted, eps, feasible):
+    """Bounds, their scale and the scaled box ``lo <= Q z <= hi``, compiled.
+
+    ``eps`` (n, m) is raised by the rule of :func:`_raise_bounds` when
+    ``feasible`` and set to +inf where ``y`` is NaN. The scale is the median
+    finite bound, or 1e-4 of the RMS of ``y`` where that is larger (near-
+    equality boxes of noise-free data are solved in units of 1e-4 of the data
+    instead). Returns ``(eps, scale, lo, hi)`` with ``lo``, ``hi`` of shape
+    (m, n), in units of the scale, -inf / +inf where ``y`` is NaN. One compiled
+    pass instead of a dozen numpy calls (a twentieth of a warm window at w = 30).
+    """
+    n, m = y.shape
+    e = eps.copy()
+    finite = np.isfinite(y)
+    if feasible:
+        for t in range(n):
+            need = 0.0
+            for i in range(m):
+                if finite[t, i]:
+                    need = max(need, abs(y[t, i] - fitted[t, i]) / e[t, i])
+            need *= 1.0 + 1e-9
+            if need > 1.0:
+                for i in range(m):
+                    e[t, i] *= need
+    sq, n_fin = 0.0, 0
+    for t in range(n):
+        for i in range(m):
+            if finite[t, i]:
+                sq += y[t, i] * y[t, i]
+                n_fin += 1
+            else:
+                e[t, i] = np.inf
+    scale = 1.0
+    if n_fin > 0:
+        values = np.empty(n_fin)
+        a = 0
+        for t in range(n):
+            for i in range(m):
+                if finite[t, i]:
+                    values[a] = e[t, i]
+                    a += 1
+        scale = np.median(values)
+        y_rms = np.sqrt(sq / n_fin)
+        if y_rms > 0.0:
+            scale = max(scale, 1e-4 * y_rms)
+    lo = np.empty((m, n))
+    hi = np.empty((m, n))
+    for t in range(n):
+        for i in range(m):
+            if finite[t, i]:
+                ys = y[t, i] / scale
+                lo[i, t] = ys - e[t, i] / scale
+                hi[i, t] = ys + e[t, i] / scale
+            else:
+                lo[i, t] = -np.inf
+                hi[i, t] = np.inf
+    return e, scale, lo, hi
 
 
 def _reduced_fits(y: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -302,22 +373,13 @@ def solve_window(
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     red = reduce_observation(b)
     fits = _reduced_fits(y, red.q)  # least squares in the reduced coordinates: B x = Q z
-    if feasible:
-        e = _raise_bounds(y, (red.q @ fits).T, e)
-    else:
-        e = np.where(np.isfinite(y), e, np.inf)
+    e, scale, lo, hi = _scaled_box(
+        y, np.ascontiguousarray((red.q @ fits).T), np.ascontiguousarray(e), feasible
+    )
     opts = AdmmOptions() if options is None else options
     opts = AdmmOptions(**{**opts.__dict__, "max_iter": int(max_iter), "tol": float(tol)})
     n_meas = y.shape[0]
     n_samples = n_meas + horizon
-    finite_e = e[np.isfinite(e)]
-    scale = float(np.median(finite_e)) if finite_e.size else 1.0
-    # Near-equality boxes (noise-free data): solve in units of 1e-4 of the data instead.
-    y_rms = float(np.sqrt(np.nanmean(y**2))) if np.isfinite(y).any() else 0.0
-    scale = max(scale, 1e-4 * y_rms) if y_rms > 0 else scale
-    ys = np.where(np.isfinite(y), y, 0.0) / scale
-    lo = np.ascontiguousarray(np.where(np.isfinite(y), ys - e / scale, -np.inf).T)
-    hi = np.ascontiguousarray(np.where(np.isfinite(y), ys + e / scale, np.inf).T)
     fits = fits / scale
     if warm is not None and not (
         warm.n_samples == n_samples
@@ -372,10 +434,8 @@ def solve_window(
         z_out = _future(fits, horizon) * scale
         converged = False
     x = z_out if red.identity else solve_triangular(red.r, z_out, lower=False)
-    objective = gram_nuclear_norm(z_out)
     return WindowResult(
         x=x,
-        objective=objective,
         iterations=iterations,
         converged=converged,
         warm=WarmStart(z=z_out / scale, scale=scale, n_measured=n_meas, admm=state, work=work),
