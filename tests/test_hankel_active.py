@@ -17,6 +17,7 @@ from mrisim.estimators.hankel_active import (
     ActiveOptions,
     _hess_vec,
     _project,
+    _schur_factor,
     _shift_down,
     _shift_up,
     active_set_solve,
@@ -141,6 +142,23 @@ def test_feasible_start_keeps_solved_samples_and_moves_the_rest_to_their_boxes()
             (entry,) = [e for e in work0.tolist() if e[0] == t]
             bound = lo[entry[1], t] if entry[2] > 0 else hi[entry[1], t]
             assert abs(qz[entry[1]] - bound) < 1e-12
+
+
+def test_bordered_schur_factor_is_the_cholesky_factor():
+    # Rows appended one at a time (as constraints join the working set) give the
+    # Cholesky factor of the whole Schur complement, from a buffer that must grow.
+    rng = np.random.default_rng(4)
+    z = rng.standard_normal((3, 9)) + 2.0
+    kmat, *_ = _model(z)
+    kinv = np.linalg.inv(kmat)
+    q = np.linalg.qr(rng.standard_normal((5, 3)))[0]
+    wt = np.array([0, 0, 4, 7, 8, 2])
+    qa = np.ascontiguousarray(q[[1, 3, 0, 2, 4, 1]])
+    buf = _schur_factor(kinv, qa, wt, np.zeros((2, 2)), 0, 2)
+    for n in range(3, 7):
+        buf = _schur_factor(kinv, qa, wt, buf, n - 1, n)
+    schur = (qa @ qa.T) * kinv[np.ix_(wt, wt)]
+    np.testing.assert_allclose(buf[:6, :6], np.linalg.cholesky(schur), rtol=1e-12, atol=1e-14)
 
 
 def _kkt_residual(z, q, lo, hi):

@@ -105,6 +105,11 @@ __all__ = [
 
 CONVERGED, MAX_ITER, NOT_SMOOTH, NUMERICAL = 0, 1, 2, 3
 _RANK_TOL = 1e-10
+# K^-1 of the preconditioner is refreshed every 4th iteration; in between the
+# Schur complement's factor only gains rows (bordering) as constraints are added.
+# A/B on the benchmark's windows: every 1 / 2 / 4 / 8 / never took 1 / 0.91 /
+# 0.86 / 0.93 / 0.91 of the time at w = 100 (a stale K costs CG steps).
+_PRECOND_EVERY = 4
 # Forcing term of the inexact Newton steps: CG stops at a relative residual of
 # rel_dec ** (1/4), i.e. sqrt of the (scaled) gradient norm, the superlinear
 # choice of Nocedal and Wright (Algorithm 7.1). rel_dec ** (1/2) (quadratic)
@@ -696,14 +701,55 @@ def _backtrack(p_mat, z, d, step, f0, dec, scale_f, r, c):
 
 
 @njit(cache=True, error_model="numpy")
+def _schur_factor(kinv, qa, wt, schur_buf, n_fact, n_w):
+    """Cholesky factor of the working set's Schur complement ``A M^{-1} A^T``.
+
+    ``S_ab = (q_a . q_b) Kinv[t_a, t_b]``. Rows ``n_fact..n_w-1`` are appended
+    to a factor of the first ``n_fact`` (bordering, O(n_w^2) a row); ``n_fact
+    = 0`` factors from scratch. Positive definite while the working rows are
+    independent (a blocking constraint always is of the rows before it). No
+    ridge: it would let the projected directions leave the working set's null
+    space. A failed factorisation raises LinAlgError, which
+    :func:`active_set_solve` reports. Returns the buffer, grown if needed.
+    """
+    if n_w > schur_buf.shape[0]:
+        size = max(2 * schur_buf.shape[0], n_w)
+        grown = np.zeros((size, size))
+        grown[:n_fact, :n_fact] = schur_buf[:n_fact, :n_fact]
+        schur_buf = grown
+    if n_fact == 0 and n_w > 0:
+        schur = qa[:n_w] @ qa[:n_w].T
+        for a in range(n_w):
+            for b in range(n_w):
+                schur[a, b] *= kinv[wt[a], wt[b]]
+        schur_buf[:n_w, :n_w] = np.linalg.cholesky(schur)
+        return schur_buf
+    for j in range(n_fact, n_w):
+        for a in range(j):
+            acc = kinv[wt[a], wt[j]] * (qa[a] @ qa[j])
+            for b in range(a):
+                acc -= schur_buf[j, b] * schur_buf[a, b]
+            schur_buf[j, a] = acc / schur_buf[a, a]
+        diag = kinv[wt[j], wt[j]] * (qa[j] @ qa[j])
+        for b in range(j):
+            diag -= schur_buf[j, b] * schur_buf[j, b]
+        if not diag > 0.0:
+            raise np.linalg.LinAlgError("the working set's rows are dependent")
+        schur_buf[j, j] = np.sqrt(diag)
+        for b in range(j + 1, n_w):
+            schur_buf[j, b] = 0.0
+    return schur_buf
+
+
+@njit(cache=True, error_model="numpy")
 def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_max, max_cg):
     k, n_samples = z0.shape
     m, n_meas = lo.shape
     r = (n_samples + 1) // 2
     c = n_samples - r + 1
     z = z0.copy()
-    cap = m * n_meas
-    work = np.zeros((max(cap, 1), 3), dtype=np.int64)
+    cap = max(m * n_meas, 1)
+    work = np.zeros((cap, 3), dtype=np.int64)
     n_w = work_in.shape[0]
     in_work = np.zeros((m, n_meas), dtype=np.bool_)
     for j in range(n_w):
@@ -724,6 +770,14 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
     f_prev, dec_prev, step_prev, scale_prev = 0.0, 0.0, 0.0, 1.0
     n_w_prev = 0
     work_prev = work[:0].copy()
+    # The preconditioner's K^-1, refreshed every _PRECOND_EVERY iterations, and the
+    # Cholesky factor of the working set's Schur complement under it (n_fact rows).
+    precond_it = -_PRECOND_EVERY
+    kinv = np.zeros((n_samples, n_samples))
+    qa_buf = np.zeros((cap, k))
+    wt_buf = np.zeros(cap, dtype=np.int64)
+    schur_buf = np.zeros((max(n_w, 16), max(n_w, 16)))
+    n_fact = 0
     for it in range(1, max_iter + 1):
         p_mat = z.T @ z
         lam, v = np.linalg.eigh(_shift_down(p_mat, r, c))
@@ -736,6 +790,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
                 # (and to its working set), and backtrack along it.
                 z, n_w = z_prev, n_w_prev
                 work[:n_w] = work_prev
+                n_fact = 0
                 in_work[:, :] = False
                 for j in range(n_w):
                     in_work[work[j, 1], work[j, 0]] = True
@@ -755,23 +810,19 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
         for a in range(c):
             for b in range(c):
                 gamma[a, b] = -1.0 / (s[a] * s[b] * (s[a] + s[b]))
-        kinv = np.linalg.inv(kmat)
-        wt = work[:n_w, 0].copy()
-        qa = np.empty((n_w, k))
-        for j in range(n_w):
-            qa[j] = q[work[j, 1]]
-        schur = qa @ qa.T
-        for a in range(n_w):
-            for b in range(n_w):
-                schur[a, b] *= kinv[wt[a], wt[b]]
-        if n_w > 0:
-            # Positive definite while the working rows are independent (a blocking
-            # constraint always is of the rows before it). No ridge: it would let
-            # the projected directions leave the working set's null space. A failed
-            # factorisation raises LinAlgError, which active_set_solve reports.
-            schur_l = np.linalg.cholesky(schur)
-        else:
-            schur_l = np.zeros((0, 0))
+        if it - precond_it >= _PRECOND_EVERY:
+            kinv = np.linalg.inv(kmat)
+            precond_it = it
+            n_fact = 0
+        if n_fact > n_w:
+            n_fact = 0  # entries were dropped: factor again
+        for j in range(n_fact, n_w):
+            wt_buf[j] = work[j, 0]
+            qa_buf[j] = q[work[j, 1]]
+        schur_buf = _schur_factor(kinv, qa_buf, wt_buf, schur_buf, n_fact, n_w)
+        n_fact = n_w
+        qa, wt = np.ascontiguousarray(qa_buf[:n_w]), wt_buf[:n_w].copy()
+        schur_l = np.ascontiguousarray(schur_buf[:n_w, :n_w])
         tol = min(cg_tol_max, max(cg_tol, max(rel_dec, 0.0) ** _FORCING_POWER))
         d, steps, flat, lam = _pcg(
             grad, z, kmat, kinv, v, gamma, r, c, qa, wt, schur_l, tol, max_cg
