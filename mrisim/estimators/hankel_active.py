@@ -60,21 +60,24 @@ active (about 2 of the 18 per sample at w = 30). This solver exploits both:
   After every step each sample is put back exactly on its working-set bounds:
   the long steps would otherwise carry rounding off them, which showed up as
   spurious flat directions and descent below the optimum.
+- **Lagged preconditioner.** ``K^{-1}`` is refreshed every 4th iteration; in
+  between, the Schur complement's Cholesky factor only gains a row
+  (bordering) for each added constraint, and is factored again after drops.
 
 Measured on a nod (``benchmarks/bench_hankel.py``): 8-14 iterations and
-30-40 CG steps a warm window; 1.0 / 1.7 / 3.6 / 9.5 ms a prediction at
-w = 10 / 30 / 60 / 100, 8-60 times faster than the ADMM in the same run, and
-within 2e-5 deg / mm of a solve at tight tolerances. Per iteration at
+30-40 CG steps a warm window; 1.1 / 1.5 / 3.0 / 8.1 ms a prediction at
+w = 10 / 30 / 60 / 100, 8-69 times faster than the ADMM in the same run, and
+within 4e-5 deg / mm of a solve at tight tolerances. Per iteration at
 w = 100 the fixed costs are a 52 x 52 ``eigh`` (0.2 ms), the inverse of K
-(0.15 ms) and the Cholesky factor of the working set's Schur complement
-(0.1 ms); a Hessian product with its projection costs about 85 us.
+(0.15 ms, one iteration in four) and the Cholesky factor of the working set's
+Schur complement (0.1 ms, when refreshed); a Hessian product with its
+projection costs about 85 us.
 
-Tried and left out: a lagged preconditioner (K and its Schur factor kept for
-the whole window, the factor bordered for each added constraint) needed
-25-45% more CG steps than it saved; inner iterations on one model after a
-blocking step (the gradient moved along the model, no new linearisation)
-doubled the constraints added and dropped and ran 1.5-2x slower.
-The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
+Tried and left out: inner iterations on one model after a blocking step (the
+gradient moved along the model, no new linearisation) doubled the constraints
+added and dropped and ran 1.5-2x slower; keeping ``K^{-1}`` for a whole window
+cost more CG steps than every 4th iteration (0.91 against 0.86 of the time of
+refreshing it every iteration, at w = 100). The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
 input gives the same output bit for bit).
 
 Where ``Hankel(z)`` becomes column-rank deficient (noise-free low-order data)
