@@ -77,7 +77,9 @@ Tried and left out: inner iterations on one model after a blocking step (the
 gradient moved along the model, no new linearisation) doubled the constraints
 added and dropped and ran 1.5-2x slower; keeping ``K^{-1}`` for a whole window
 cost more CG steps than every 4th iteration (0.91 against 0.86 of the time of
-refreshing it every iteration, at w = 100). The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
+refreshing it every iteration, at w = 100).
+
+The kernel is compiled by numba (``cache=True``, no ``fastmath``, so the same
 input gives the same output bit for bit).
 
 Where ``Hankel(z)`` becomes column-rank deficient (noise-free low-order data)
