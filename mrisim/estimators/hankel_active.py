@@ -778,7 +778,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
     # The preconditioner's K^-1, refreshed every _PRECOND_EVERY iterations, and the
     # Cholesky factor of the working set's Schur complement under it (n_fact rows).
     precond_it = -_PRECOND_EVERY
-    kinv = np.zeros((n_samples, n_samples))
+    kinv = np.zeros((n_samples, n_samples)).T  # Fortran order, as np.linalg.inv returns
     qa_buf = np.zeros((cap, k))
     wt_buf = np.zeros(cap, dtype=np.int64)
     schur_buf = np.zeros((max(n_w, 16), max(n_w, 16)))
