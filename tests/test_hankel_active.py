@@ -90,14 +90,17 @@ def test_gradient_and_hessian_products_match_finite_differences_of_the_svd():
     assert np.abs(_hess_vec(z, z, kmat, v, gamma, r, c)).max() < 1e-9 * np.abs(z @ kmat).max()
 
 
-def test_projection_keeps_the_working_rows_and_is_self_adjoint():
-    rng = np.random.default_rng(1)
+def _working_rows(seed, samples, rows):
+    """A random trajectory's K^-1 and working-set rows ``q[rows]`` on ``samples``."""
+    rng = np.random.default_rng(seed)
     z = rng.standard_normal((3, 9)) + 2.0
     kmat, *_ = _model(z)
-    kinv = np.linalg.inv(kmat)
     q = np.linalg.qr(rng.standard_normal((5, 3)))[0]
-    wt = np.array([0, 0, 4, 7])
-    qa = np.ascontiguousarray(q[[1, 3, 0, 2]])
+    return rng, z, np.linalg.inv(kmat), np.array(samples), np.ascontiguousarray(q[rows])
+
+
+def test_projection_keeps_the_working_rows_and_is_self_adjoint():
+    rng, z, kinv, wt, qa = _working_rows(1, [0, 0, 4, 7], [1, 3, 0, 2])
     schur = (qa @ qa.T) * kinv[np.ix_(wt, wt)]
     lower = np.linalg.cholesky(schur)
     r1, r2 = rng.standard_normal((2, *z.shape))
@@ -147,13 +150,7 @@ def test_feasible_start_keeps_solved_samples_and_moves_the_rest_to_their_boxes()
 def test_bordered_schur_factor_is_the_cholesky_factor():
     # Rows appended one at a time (as constraints join the working set) give the
     # Cholesky factor of the whole Schur complement, from a buffer that must grow.
-    rng = np.random.default_rng(4)
-    z = rng.standard_normal((3, 9)) + 2.0
-    kmat, *_ = _model(z)
-    kinv = np.linalg.inv(kmat)
-    q = np.linalg.qr(rng.standard_normal((5, 3)))[0]
-    wt = np.array([0, 0, 4, 7, 8, 2])
-    qa = np.ascontiguousarray(q[[1, 3, 0, 2, 4, 1]])
+    _, _, kinv, wt, qa = _working_rows(4, [0, 0, 4, 7, 8, 2], [1, 3, 0, 2, 4, 1])
     buf = _schur_factor(kinv, qa, wt, np.zeros((2, 2)), 0, 2)
     for n in range(3, 7):
         buf = _schur_factor(kinv, qa, wt, buf, n - 1, n)
