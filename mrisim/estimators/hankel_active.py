@@ -819,8 +819,6 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             kinv = np.linalg.inv(kmat)
             precond_it = it
             n_fact = 0
-        if n_fact > n_w:
-            n_fact = 0  # entries were dropped: factor again
         for j in range(n_fact, n_w):
             wt_buf[j] = work[j, 0]
             qa_buf[j] = q[work[j, 1]]
@@ -844,7 +842,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             if kept == n_w:
                 return z, work, n_w, it, n_cg, CONVERGED, counts
             counts[1] += n_w - kept
-            n_w = kept
+            n_w, n_fact = kept, 0  # the factor has rows of dropped entries: factor again
             continue
         # Ratio test: the largest step along d that keeps the other constraints.
         qd = q @ np.ascontiguousarray(d[:, :n_meas])
@@ -909,7 +907,7 @@ def _solve(z0, q, lo, hi, work_in, max_iter, dec_tol, drop_tol, cg_tol, cg_tol_m
             kept = _drop_wrong_signs(lam, work, n_w, n_step, in_work, g_scale)
             if kept < n_w:
                 counts[1] += n_w - kept
-                n_w = kept
+                n_w, n_fact = kept, 0  # (the factor had rows of dropped entries)
                 _restore(z, q, lo, hi, work, n_w)
                 continue
         _restore(z, q, lo, hi, work, n_w)
