@@ -20,10 +20,11 @@
 # steps for the same minutes of trace.
 #
 # Cost: 19 settings x 2 traces x 5001 samples, every estimator predicting at
-# every sample. With the active-set Hankel solver (about 2 / 3 / 9 / 28 ms a
-# prediction at w = 10 / 30 / 60 / 100) the seven windows take about 1100 CPU s,
-# the UKFs about 50: some 10 minutes on 2 cores. All ten windows 10, 20, ...,
-# 100 are scenarios/studies_full/paper_fig1_full.yaml (about 16 minutes).
+# every sample. With the active-set Hankel solver (about 1.0 / 1.1 / 2.1 /
+# 4.4 ms a prediction at w = 10 / 30 / 60 / 100 on these traces) the seven
+# windows take about 190 CPU s, the UKFs about 50: some 2 minutes on 2 cores
+# (127 s in the last regeneration). All ten windows 10, 20, ..., 100 are
+# scenarios/studies_full/paper_fig1_full.yaml (about 290 CPU s).
 # `python benchmarks/bench_study.py` estimates either before a run.
 name: paper_fig1
 seed: 20240601

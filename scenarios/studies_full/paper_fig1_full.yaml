@@ -25,9 +25,10 @@
 #
 # Cost: 22 settings x 2 traces x 5001 samples. With the active-set Hankel
 # solver `python benchmarks/bench_study.py --study
-# scenarios/studies_full/paper_fig1_full.yaml --only hankel` estimated 1890 CPU s
-# for the ten windows (about 16 minutes on 2 cores); with the ADMM it was about
-# 1.5 s per sample, some 4 CPU hours.
+# scenarios/studies_full/paper_fig1_full.yaml --only hankel` estimated 290 CPU s
+# for the ten windows (about 2.5 minutes on 2 cores; 1890 CPU s with the first
+# version of that solver); with the ADMM it was about 1.5 s per sample, some
+# 4 CPU hours.
 name: paper_fig1_full
 seed: 20240601
 duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
