@@ -206,23 +206,22 @@ def feasible_bounds(y: ArrayLike, b: ArrayLike, eps: ArrayLike) -> NDArray[np.fl
 def _raise_bounds(
     y: NDArray[np.float64], fitted: NDArray[np.float64], eps: ArrayLike
 ) -> NDArray[np.float64]:
-    """:func:`feasible_bounds` given the fits' predictions ``fitted = (B x_ls)^T``, (n, m)."""
-    e = np.broadcast_to(np.asarray(eps, dtype=np.float64), y.shape).copy()
-    resid = np.abs(y - fitted)
-    resid = np.where(np.isfinite(resid), resid, 0.0)
-    # Scale-aware: the ratio to eps matters when eps differs per row.
-    need = np.max(resid / e, axis=1, keepdims=True) * (1.0 + 1e-9)
-    e = e * np.maximum(need, 1.0)
-    e[~np.isfinite(y)] = np.inf
-    return e
+    """:func:`feasible_bounds` given the fits' predictions ``fitted = (B x_ls)^T``, (n, m).
+
+    The rule itself is :func:`_scaled_box`'s, which :func:`solve_window` calls.
+    """
+    e = np.ascontiguousarray(np.broadcast_to(np.asarray(eps, dtype=np.float64), y.shape))
+    return _scaled_box(y, np.ascontiguousarray(fitted, dtype=np.float64), e, True)[0]
 
 
 @njit(cache=True)
 def _scaled_box(y, fitted, eps, feasible):
     """Bounds, their scale and the scaled box ``lo <= Q z <= hi``, compiled.
 
-    ``eps`` (n, m) is raised by the rule of :func:`_raise_bounds` when
-    ``feasible`` and set to +inf where ``y`` is NaN. The scale is the median
+    ``eps`` (n, m) is raised by the bound rule of :func:`feasible_bounds` when
+    ``feasible`` (each sample's bounds scaled up together, by the largest ratio
+    of a residual of its fit to its bound, times 1 + 1e-9, where that exceeds 1)
+    and set to +inf where ``y`` is NaN. The scale is the median
     finite bound, or 1e-4 of the RMS of ``y`` where that is larger (near-
     equality boxes of noise-free data are solved in units of 1e-4 of the data
     instead). Returns ``(eps, scale, lo, hi)`` with ``lo``, ``hi`` of shape
