@@ -108,6 +108,21 @@ BUILTINS: dict[str, BuiltinEstimator] = {
         "mrisim.estimators.hankel.params:HankelParams",
         "nuclear-norm Hankel inpainting over a sliding window (the paper's method)",
     ),
+    "imm": BuiltinEstimator(
+        "mrisim.estimators.filters.imm:ImmEstimator",
+        "mrisim.estimators.filters.params:ImmParams",
+        "interacting multiple models (still head, constant velocity) on the static fits",
+    ),
+    "adaptive": BuiltinEstimator(
+        "mrisim.estimators.filters.adaptive:AdaptiveCvEstimator",
+        "mrisim.estimators.filters.params:AdaptiveCvParams",
+        "constant-velocity Kalman filter that estimates its process noise from its innovations",
+    ),
+    "hankel_kalman": BuiltinEstimator(
+        "mrisim.estimators.hankel.identified:HankelKalmanEstimator",
+        "mrisim.estimators.hankel.identified_params:HankelKalmanParams",
+        "the Hankel window's model realised (Ho-Kalman) and driving a Kalman predictor",
+    ),
 }
 
 

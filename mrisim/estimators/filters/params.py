@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from mrisim.config import FiniteFloat, NonNegativeFloat, PositiveFloat
 from mrisim.estimators.outliers import OutlierParams
 
-__all__ = ["ChartParams", "UkfParams", "KalmanCvParams"]
+__all__ = ["ChartParams", "UkfParams", "KalmanCvParams", "ImmParams", "AdaptiveCvParams"]
 
 _TWO_DEG_RAD2 = math.radians(2.0) ** 2
 
@@ -99,3 +99,107 @@ class KalmanCvParams(ChartParams):
         "where a sample is complete and the rigid fit where entries are missing (where the "
         "12-parameter fit is nearly determined); rigid, the rigid fit everywhere",
     )
+
+
+ImmModel = Literal["still", "cv", "ca"]
+
+
+class ImmParams(KalmanCvParams):
+    """Parameters of :class:`~mrisim.estimators.filters.imm.ImmEstimator`.
+
+    The constant-velocity model's spectral densities, the priors, ``fit``,
+    ``recentre_deg`` and ``outlier_sigma`` are those of ``kalman_cv``.
+    """
+
+    models: list[ImmModel] = Field(
+        ["still", "cv"],
+        min_length=2,
+        description="the IMM's models: still (random walk), cv (constant velocity), ca "
+        "(constant acceleration); each at most once, still first",
+    )
+    still_psd_rotation_rad2_s: PositiveFloat = Field(
+        1e-6,
+        le=1e3,
+        description="random-walk spectral density of the still model's rotation (rad^2/s)",
+    )
+    still_psd_translation_mm2_s: PositiveFloat = Field(
+        1e-3,
+        le=1e6,
+        description="random-walk spectral density of the still model's translation (mm^2/s)",
+    )
+    jerk_psd_rotation_rad2_s5: PositiveFloat = Field(
+        1.0, le=1e10, description="white angular-jerk spectral density of the ca model (rad^2/s^5)"
+    )
+    jerk_psd_translation_mm2_s5: PositiveFloat = Field(
+        1e4, le=1e14, description="white linear-jerk spectral density of the ca model (mm^2/s^5)"
+    )
+    initial_rotation_accel_var_rad2_s4: PositiveFloat = Field(
+        1.0,
+        le=1e8,
+        description="ca model: prior variance of each angular-acceleration component ((rad/s^2)^2)",
+    )
+    initial_translation_accel_var_mm2_s4: PositiveFloat = Field(
+        1e4,
+        le=1e12,
+        description="ca model: prior variance of each linear-acceleration component ((mm/s^2)^2)",
+    )
+    still_dwell_s: PositiveFloat = Field(
+        5.0, le=1e6, description="mean time the head stays still before it moves (s)"
+    )
+    moving_dwell_s: PositiveFloat = Field(
+        1.0, le=1e6, description="mean time a movement model stays in force (s)"
+    )
+    initial_still_probability: FiniteFloat = Field(
+        0.9, gt=0.0, lt=1.0, description="probability of the still model at the first sample"
+    )
+
+    @field_validator("models")
+    @classmethod
+    def _models_once_still_first(cls, models: list[str]) -> list[str]:
+        if len(set(models)) != len(models):
+            raise ValueError("each model at most once")
+        if "still" not in models or "cv" not in models:
+            raise ValueError("the models are still, cv and optionally ca")
+        order = ["still", "cv", "ca"]
+        return sorted(models, key=order.index)
+
+
+class AdaptiveCvParams(KalmanCvParams):
+    """Parameters of :class:`~mrisim.estimators.filters.adaptive.AdaptiveCvEstimator`.
+
+    ``accel_psd_*`` are the spectral densities at the first sample; the
+    filter then estimates them from its innovations within the bounds below.
+    """
+
+    adapt_time_s: PositiveFloat = Field(
+        0.2, le=1e4, description="forgetting time of the innovation covariance matching (s)"
+    )
+    min_accel_psd_rotation_rad2_s3: PositiveFloat = Field(
+        1e-6,
+        le=1e6,
+        description="lower bound of the estimated angular-acceleration density (rad^2/s^3)",
+    )
+    max_accel_psd_rotation_rad2_s3: PositiveFloat = Field(
+        10.0,
+        le=1e8,
+        description="upper bound of the estimated angular-acceleration density (rad^2/s^3)",
+    )
+    min_accel_psd_translation_mm2_s3: PositiveFloat = Field(
+        1e-2,
+        le=1e10,
+        description="lower bound of the estimated linear-acceleration density (mm^2/s^3)",
+    )
+    max_accel_psd_translation_mm2_s3: PositiveFloat = Field(
+        1e5,
+        le=1e12,
+        description="upper bound of the estimated linear-acceleration density (mm^2/s^3)",
+    )
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> AdaptiveCvParams:
+        for part in ("rotation_rad2_s3", "translation_mm2_s3"):
+            lo = getattr(self, f"min_accel_psd_{part}")
+            hi = getattr(self, f"max_accel_psd_{part}")
+            if lo > hi:
+                raise ValueError(f"min_accel_psd_{part} must not exceed max_accel_psd_{part}")
+        return self

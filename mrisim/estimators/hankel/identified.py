@@ -1,0 +1,229 @@
+"""Identification and filtering combined: the Hankel window's model drives a Kalman predictor.
+
+The Hankel estimator (:mod:`~mrisim.estimators.hankel.estimator`) denoises
+the window by minimising the nuclear norm of the block-Hankel matrix of
+``x_hat(t-w) .. x_hat(t+1)`` (``x = [vec(R); d]``) under the measurement
+boxes, and reads the prediction off the inpainted column. The low-rank
+matrix it finds *is* a linear model of the motion; this estimator makes the
+model explicit and predicts with it:
+
+1. **Realisation (Ho-Kalman).** The denoised past ``x_hat(t-w) .. x_hat(t)``
+   (the window solved for one step ahead, cached and warm-started as in the
+   Hankel estimator) is arranged in a block-Hankel matrix of ``r`` block
+   rows (default ``w // 2``), ``H = U S V^T``. Its order ``n`` is the number
+   of singular values above ``order_tol`` times the largest (at most
+   ``max_order``). The extended observability matrix is
+   ``O = U_n S_n^(1/2)``; ``C`` is its first block row and ``A`` solves the
+   shift equation ``O_down = O_up A`` in least squares (Ho and Kalman 1966;
+   Kung 1978). Eigenvalues of ``A`` outside the unit circle are pulled onto
+   it, so that no realised mode grows over a long horizon. The state sequence
+   ``Z = S_n^(1/2) V_n^T`` gives the process noise: the covariance of
+   ``Z[:, k+1] - A Z[:, k]`` (plus ``process_noise_floor``).
+2. **Kalman predictor.** A Kalman filter of ``z(k+1) = A z(k) + q``,
+   ``y(k) = B C z(k) + v`` (``v`` the tracker noise) runs over the window's
+   *measured* samples (missing entries left out), from the realisation's
+   first state with the state sequence's spread as prior. Its filtered state
+   at the newest sample, ``z(t)``, is propagated ``h`` steps:
+   ``x(t+h) = C A^h z(t)``, projected to a pose.
+
+Unlike the inpainting, the horizon is not bound to the window: the model
+predicts any number of periods ahead. The filter uses the information form
+(``n`` at most 12, rows weighted by ``1/sigma^2``) since ``B C`` has many
+more rows than the state has entries. Until the window can be solved (and
+during occlusions) the estimator returns the static fit, as the Hankel one
+does; if the realisation fails (a degenerate window) it falls back to the
+Hankel inpainting for that prediction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mrisim.estimators.hankel.estimator import HankelEstimator
+from mrisim.estimators.hankel.identified_params import HankelKalmanParams
+from mrisim.estimators.hankel.params import HankelParams
+from mrisim.pose import Pose
+
+__all__ = ["HankelKalmanEstimator", "ho_kalman", "IdentifiedModel"]
+
+
+class IdentifiedModel:
+    """A realised model ``z(k+1) = A z(k)``, ``x(k) = C z(k)`` and its state sequence.
+
+    Attributes
+    ----------
+    a : ndarray, shape (n, n)
+    c : ndarray, shape (p, n)
+    states : ndarray, shape (n, k)
+        ``S_n^(1/2) V_n^T``: the realisation's state at each of the first ``k``
+        times of the data.
+    singular_values : ndarray
+        All singular values of the data's Hankel matrix.
+    """
+
+    def __init__(
+        self,
+        a: NDArray[np.float64],
+        c: NDArray[np.float64],
+        states: NDArray[np.float64],
+        singular_values: NDArray[np.float64],
+    ) -> None:
+        self.a, self.c, self.states, self.singular_values = a, c, states, singular_values
+
+    @property
+    def order(self) -> int:
+        """The state dimension n."""
+        return int(self.a.shape[0])
+
+
+def _stabilised(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` with eigenvalues of modulus above one scaled onto the unit circle."""
+    lam, vec = np.linalg.eig(a)
+    big = np.abs(lam) > 1.0
+    if not big.any():
+        return a
+    lam = np.where(big, lam / np.abs(lam), lam)
+    return np.real(vec @ np.diag(lam) @ np.linalg.inv(vec))
+
+
+def ho_kalman(
+    x: NDArray[np.float64], *, block_rows: int, max_order: int, order_tol: float
+) -> IdentifiedModel | None:
+    """Ho-Kalman realisation of a trajectory ``x`` (p, T): ``x(k) = C A^k z(0)``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (p, T)
+        The trajectory, one column per sample period.
+    block_rows : int
+        Block rows ``r`` of the Hankel matrix (``2 <= r < T``).
+    max_order, order_tol : int, float
+        The order is the number of singular values above ``order_tol`` times
+        the largest, at most ``max_order`` and at most ``r - 1``.
+
+    Returns
+    -------
+    IdentifiedModel or None
+        None when the data are all zero or not finite.
+    """
+    p, n_t = x.shape
+    r = int(min(max(block_rows, 2), n_t - 1))
+    cols = n_t - r + 1
+    hankel = np.concatenate([x[:, i : i + cols] for i in range(r)], axis=0)
+    if not np.all(np.isfinite(hankel)):
+        return None
+    u, s, vt = np.linalg.svd(hankel, full_matrices=False)
+    if s.size == 0 or s[0] <= 0.0:
+        return None
+    n = int(min(max_order, r - 1, max(1, np.count_nonzero(s > order_tol * s[0]))))
+    root = np.sqrt(s[:n])
+    obs = u[:, :n] * root
+    c = obs[:p]
+    a, *_ = np.linalg.lstsq(obs[:-p], obs[p:], rcond=None)
+    states = root[:, None] * vt[:n]
+    return IdentifiedModel(_stabilised(a), c, states, s)
+
+
+class HankelKalmanEstimator(HankelEstimator):
+    """The model the Hankel window identifies, realised (Ho-Kalman), drives a Kalman predictor.
+
+    Parameters
+    ----------
+    params : HankelKalmanParams, optional
+        The parameters below as one object; keywords override its fields.
+    window, eps_sigma, eps_mm, warm_start, solver, outlier_sigma, active, admm, ipm
+        The Hankel window and its solver, as for ``hankel``.
+    max_order : int
+        Largest order of the realised model (default 4).
+    order_tol : float
+        Relative singular-value threshold of the order (default 1e-4).
+    block_rows : int, optional
+        Block rows of the realisation's Hankel matrix (default ``w // 2``).
+    process_noise_floor : float
+        Added to the diagonal of the identified state noise.
+    """
+
+    name = "hankel_kalman"
+    Params = HankelKalmanParams  # type: ignore[assignment]
+
+    def __init__(self, params: HankelKalmanParams | None = None, /, **overrides: object) -> None:
+        p = HankelKalmanParams.build(params, **overrides)
+        base = set(HankelParams.model_fields)
+        super().__init__(HankelParams(**{k: v for k, v in p.model_dump().items() if k in base}))
+        self.params = p
+        self._rows = p.block_rows if p.block_rows is not None else max(p.window // 2, 2)
+        self._model_cache: tuple[int, tuple[IdentifiedModel, NDArray[np.float64]] | None] = (
+            -1,
+            None,
+        )
+
+    def _reset_state(self) -> None:
+        super()._reset_state()
+        self._model_cache = (-1, None)
+
+    def identified(self) -> tuple[IdentifiedModel, NDArray[np.float64]] | None:
+        """The newest window's realised model and its filtered state at the newest sample."""
+        if self._model_cache[0] == self._n_slots:
+            return self._model_cache[1]
+        out = None
+        if self._setup is not None and self._solvable():
+            x = self._solve(1)[:, : self.window + 1]
+            p = self.params
+            model = ho_kalman(
+                x, block_rows=self._rows, max_order=p.max_order, order_tol=p.order_tol
+            )
+            if model is not None:
+                z = self._filter(model)
+                if z is not None and np.all(np.isfinite(z)):
+                    out = (model, z)
+        self._model_cache = (self._n_slots, out)
+        return out
+
+    def _filter(self, model: IdentifiedModel) -> NDArray[np.float64] | None:
+        """Kalman filter (information form) of the window's measured samples; state at its end."""
+        a, c = model.a, model.c
+        n = model.order
+        z_seq = model.states
+        resid = z_seq[:, 1:] - a @ z_seq[:, :-1]
+        q = np.atleast_2d(np.cov(resid)) if resid.shape[1] > 1 else np.zeros((n, n))
+        q = q + self.params.process_noise_floor * np.eye(n)
+        h_full = self._b @ c  # (m, n)
+        w_full = 1.0 / self._setup.noise_sigma**2  # type: ignore[union-attr]
+        z = z_seq[:, 0].copy()
+        spread = np.atleast_2d(np.cov(z_seq)) if z_seq.shape[1] > 1 else np.eye(n)
+        p = spread + q
+        ys = self._ys
+        for k, y in enumerate(ys):
+            if k > 0:
+                z = a @ z
+                p = a @ p @ a.T + q
+            ok = np.isfinite(y)
+            if not ok.any():
+                continue
+            h = h_full[ok]
+            wt = w_full[ok]
+            try:
+                info = np.linalg.inv(p) + h.T @ (wt[:, None] * h)
+                p = np.linalg.inv(info)
+            except np.linalg.LinAlgError:
+                return None
+            p = 0.5 * (p + p.T)
+            z = z + p @ (h.T @ (wt * (y[ok] - h @ z)))
+        return z
+
+    def predict(self, t_s: float) -> Pose:
+        """Pose at ``t_s``: ``C A^h z(t)`` of the identified model; static fit during warm-up."""
+        if self._setup is None or not self._solvable():
+            return self._static
+        h = int(round((t_s - self._times[-1]) / self._setup.period_s))
+        ident = self.identified()
+        if ident is None:
+            return super().predict(t_s)
+        model, z = ident
+        if h > 0:
+            z = np.linalg.matrix_power(model.a, h) @ z
+        state = model.c @ z
+        if not np.all(np.isfinite(state)):
+            return super().predict(t_s)
+        return Pose.from_state_vector(state)
