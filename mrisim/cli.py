@@ -1,5 +1,5 @@
 """The ``mrisim`` command line: ``run``, ``validate``, ``list``, ``sweep``, ``study``,
-``figures``, ``trace``, ``robustness``, ``warmup``.
+``figures``, ``trace``, ``robustness``, ``latency``, ``warmup``.
 
 Exit status:
 
@@ -84,6 +84,11 @@ def _parser() -> argparse.ArgumentParser:
     rb.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
     rb.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     rb.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    lt = command("latency", "run a latency study (pose error against prediction horizon)")
+    lt.add_argument("study", type=Path, help="latency study YAML file")
+    lt.add_argument("--out", type=Path, help="output folder (default the file's output)")
+    lt.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    lt.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     fig = command("figures", "regenerate every image and table under results/")
     fig.add_argument("--scenarios", type=Path, default=Path("scenarios"))
     fig.add_argument("--results", type=Path, default=Path("results"))
@@ -251,6 +256,16 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_latency(args: argparse.Namespace) -> int:
+    from mrisim.latency import run_latency
+
+    _check_workers(args.workers)
+    start = time.perf_counter()
+    run_latency(args.study, out_dir=args.out, workers=args.workers, progress=not args.no_progress)
+    print(f"{args.study}: latency study done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def _check_workers(workers: int | None) -> None:
     if workers is not None and workers < 1:
         raise MrisimInputError(f"--workers: must be at least 1, got {workers}")
@@ -289,6 +304,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "sweep": _cmd_sweep,
         "study": _cmd_study,
         "robustness": _cmd_robustness,
+        "latency": _cmd_latency,
         "figures": _cmd_figures,
         "trace": _cmd_trace,
         "warmup": _cmd_warmup,

@@ -10,6 +10,7 @@ From ``scenarios/``:
   interval, paired tests);
 - each tracking study ``scenarios/studies/*.yaml`` is run into its folder;
 - each robustness study ``scenarios/robustness/*.yaml`` is run into its folder;
+- each latency study ``scenarios/latency/*.yaml`` is run into its folder;
 - ``results/README.md`` is written from what was produced, with the paper's
   numbers beside mrisim's, and the wall time of each stage.
 """
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 
 from mrisim.io import write_json, write_run
+from mrisim.latency import load_latency, run_latency
 from mrisim.output import check_output_dir, check_writable_file
 from mrisim.report import check_report_writable, write_results_readme
 from mrisim.robustness import load_robustness, run_robustness
@@ -64,6 +66,8 @@ def regenerate(
     sweeps = [load_sweep(p) for p in sweep_files]
     studies = [(p, load_study(p)) for p in study_files]
     robustness = [(p, load_robustness(p)) for p in robustness_files]
+    latency_files = sorted((scenarios_dir / "latency").glob("*.yaml"))
+    latency = [(p, load_latency(p)) for p in latency_files]
     for scenario in scenarios:  # ... and that every output may be written
         out = check_output_dir(results_dir / scenario.name, where=f"{scenario.source}: output")
         check_scenario(scenario, output_dir=out)
@@ -71,6 +75,8 @@ def regenerate(
         check_output_dir(results_dir / study.name, where=f"{study.source}: output")
     for _, rspec in robustness:
         check_output_dir(results_dir / rspec.name, where=f"{rspec.source}: output")
+    for _, lspec in latency:
+        check_output_dir(results_dir / lspec.name, where=f"{lspec.source}: output")
     for spec in sweeps:
         check_writable_file(spec.output_path(), where=f"sweep {spec.name}: output")
     check_report_writable(results_dir)
@@ -103,6 +109,11 @@ def regenerate(
         t = time.perf_counter()
         run_robustness(path, out_dir=results_dir / rspec.name, workers=workers, progress=progress)
         _stage(timings, f"robustness {rspec.name}", t)
+
+    for path, lspec in latency:
+        t = time.perf_counter()
+        run_latency(path, out_dir=results_dir / lspec.name, workers=workers, progress=progress)
+        _stage(timings, f"latency {lspec.name}", t)
 
     timings["total"] = round(time.perf_counter() - t_all, 1)
     write_results_readme(results_dir, timings, throughput, seed_summaries)

@@ -144,6 +144,11 @@ def write_results_readme(
     for section in sorted(results_dir.glob("*/robustness_section.md")):
         name = section.parent.name
         lines += [section.read_text().strip(), "", f"DISCUSSION_{name.upper()}", ""]
+    for section in sorted(results_dir.glob("*/latency_section.md")):
+        lines += [section.read_text().strip(), ""]
+        discussion = results_dir / f"{section.parent.name}_discussion.md"
+        if discussion.exists():
+            lines += [f"Discussed in [`{discussion.name}`]({discussion.name}).", ""]
     for path in sorted(results_dir.glob("*/metrics.json")):
         if path.parent.name == "paper_fig2":
             continue

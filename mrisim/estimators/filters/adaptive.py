@@ -8,28 +8,37 @@ the two spectral densities of the acceleration, ``q_rot`` (rad^2/s^3) and
 innovation-based covariance matching (Mehra 1972; Mohamed and Schwarz 1999,
 "Adaptive Kalman filtering for INS/GPS", J. Geodesy 73:193-203).
 
-At each update, with the predicted covariance split as
-``P- = F P F^T + q Q1`` (``Q1`` the process noise of a unit density over the
-step), the innovation ``v = z - H x-`` has, under the model,
-``E[v_g^T v_g] = tr_g(H F P F^T H^T + R) + q_g tr_g(H Q1 H^T)`` on each group
-``g`` (the three rotation and the three translation components). The
-instantaneous matching estimate
+One step of a fast tracker tells little about the process noise: over
+``dt = 5 ms`` a white acceleration of density ``q`` adds ``q dt^3 / 3`` to a
+pose's variance, far below the fit's noise. The matching is therefore done on
+the innovation of a *longer* prediction: with the posterior ``(x_j, P_j)`` of
+the newest update at least ``match_horizon_s`` before the current one
+(``T = t_k - t_j``), the prediction error ``v = z_k - H F(T) x_j`` has, under
+the model, on each group ``g`` (the three rotation and the three translation
+components)
 
-    q_g* = (v_g^T v_g - tr_g(H F P F^T H^T + R)) / tr_g(H Q1 H^T)
+    E[v_g^T v_g] = tr_g(H F(T) P_j F(T)^T H^T + R_k) + q_g tr_g(H Q1(T) H^T)
 
-is unbiased but very noisy (and often negative), so the density is its
+(``Q1(T)`` the process noise of a unit density over ``T``, which grows as
+``T^3``). The instantaneous matching estimate
+
+    q_g* = (v_g^T v_g - tr_g(H F P_j F^T H^T + R_k)) / tr_g(H Q1(T) H^T)
+
+is unbiased but noisy (and often negative), so the density is its
 exponentially weighted mean with forgetting time ``adapt_time_s``:
 ``q_g <- (1 - a) q_g + a q_g*``, ``a = 1 - exp(-dt / adapt_time_s)``, held
-within ``[min, max]``. The mean over the recent innovations is the
+within ``[min, max]``. Averaging the recent innovations is the
 covariance-matching step of the references, done on the trace of each group
 (one density per group, as the filter has) instead of the full matrix. The
-step that follows uses the new density: a movement raises the innovations
+next prediction uses the new density: a movement raises the prediction errors
 and with them ``q``, which shortens the filter's memory; a still head lowers
 it, and the filter averages over longer. No ``nu`` or density needs guessing:
 the ``accel_psd_*`` parameters are only the starting values.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,6 +89,8 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
         The parameters below as one object; keywords override its fields.
     adapt_time_s : float
         Forgetting time of the matching average (s).
+    match_horizon_s : float
+        Span of the prediction whose error is matched (s).
     min_accel_psd_*, max_accel_psd_* : float
         Bounds of the estimated densities (rad^2/s^3, mm^2/s^3).
     accel_psd_rotation_rad2_s3, accel_psd_translation_mm2_s3 : float
@@ -103,6 +114,8 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
             self._hi,
         )
         self._set_q(self._q0)
+        self._horizon_s = p.match_horizon_s
+        self._history: deque = deque()
 
     @property
     def densities(self) -> NDArray[np.float64]:
@@ -118,6 +131,7 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
         """As ``kalman_cv``; the densities start again from ``accel_psd_*``."""
         super().reset(setup)
         self._set_q(self._q0)
+        self._history: deque = deque()
 
     def update(self, sample: TrackerSample) -> None:
         """Predict over the time since the last fit with the current densities, match, update."""
@@ -134,20 +148,29 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
         self._t_last_s = t_s
         z, r = measurement
         if dt_s > TIME_EPS_S:
-            f = cv_transition(dt_s)
-            q1 = cv_process_noise(dt_s, np.ones(6))
-            fpf = f @ kf.P @ f.T
-            x_prior = f @ kf.x
-            h = kf.H
-            v = z - h @ x_prior
-            hq1h = h @ q1 @ h.T
-            q_star = matching_estimate(v, h @ fpf @ h.T + r, hq1h)
-            a = 1.0 - np.exp(-dt_s / self.params.adapt_time_s)
-            self._set_q(np.clip((1.0 - a) * self._q + a * q_star, self._lo, self._hi))
-            kf.predict(F=f, Q=cv_process_noise(dt_s, self._psd))
+            self._match(t_s, z, r, dt_s)
+            kf.predict(F=cv_transition(dt_s), Q=cv_process_noise(dt_s, self._psd))
         kf.update(z, R=r)
         kf.P = positive_definite(kf.P)
         self._maybe_recentre()
+        self._history.append((t_s, kf.x.copy(), kf.P.copy(), self._r_ref.copy()))
+        while len(self._history) > 1 and t_s - self._history[1][0] >= self._horizon_s - TIME_EPS_S:
+            self._history.popleft()
+
+    def _match(self, t_s: float, z, r, dt_s: float) -> None:  # noqa: ANN001
+        """Update the densities from the prediction error over ``match_horizon_s``."""
+        t_j, x_j, p_j, r_ref_j = self._history[0]
+        span = t_s - t_j
+        if span < self._horizon_s - TIME_EPS_S or not np.allclose(r_ref_j, self._r_ref):
+            return  # too little history yet, or the chart moved since
+        f = cv_transition(span)
+        h = self._require_filter().H
+        v = z - h @ (f @ x_j)
+        s0 = h @ f @ p_j @ f.T @ h.T + r
+        hq1h = h @ cv_process_noise(span, np.ones(6)) @ h.T
+        q_star = matching_estimate(v, s0, hq1h)
+        a = 1.0 - np.exp(-dt_s / self.params.adapt_time_s)
+        self._set_q(np.clip((1.0 - a) * self._q + a * q_star, self._lo, self._hi))
 
 
 def _cv_params(p: AdaptiveCvParams) -> KalmanCvParams:

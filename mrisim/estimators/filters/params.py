@@ -174,6 +174,9 @@ class AdaptiveCvParams(KalmanCvParams):
     adapt_time_s: PositiveFloat = Field(
         0.2, le=1e4, description="forgetting time of the innovation covariance matching (s)"
     )
+    match_horizon_s: PositiveFloat = Field(
+        0.1, le=10.0, description="span of the prediction whose error is matched (s)"
+    )
     min_accel_psd_rotation_rad2_s3: PositiveFloat = Field(
         1e-6,
         le=1e6,

@@ -1,0 +1,12 @@
+"""The latency study: pose error against prediction horizon, tuned on one recording.
+
+``mrisim latency FILE`` (:func:`run_latency`) tracks every trace with every
+estimator, predicting 1 to N spokes ahead, after tuning each estimator's
+parameters on one real recording (:mod:`mrisim.latency.tuning`), and images a
+small scenario at three latencies. See docs/sweeps-and-studies.md.
+"""
+
+from mrisim.latency.run import run_latency
+from mrisim.latency.spec import LatencySpec, load_latency
+
+__all__ = ["LatencySpec", "load_latency", "run_latency"]
