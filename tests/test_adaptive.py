@@ -14,8 +14,15 @@ from mrisim.tracking import TrackerConfig, simulate_tracking
 
 def _samples(n: int, amplitude_deg: float, seed: int = 0):
     motion = build_motion(
-        [NodMotion(axis="x", onset_s=0.05, duration_s=n * 0.005, amplitude_deg=amplitude_deg,
-                   translation_mm=(0.0, 3.0 * amplitude_deg, 0.0))],
+        [
+            NodMotion(
+                axis="x",
+                onset_s=0.05,
+                duration_s=n * 0.005,
+                amplitude_deg=amplitude_deg,
+                translation_mm=(0.0, 3.0 * amplitude_deg, 0.0),
+            )
+        ],
         duration_s=n * 0.005,
         rng=np.random.default_rng(seed),
     )
@@ -51,8 +58,10 @@ def test_second_update_by_hand() -> None:
     s0 = h @ f @ pcov @ f.T @ h.T + r
     hq = h @ q1 @ h.T
     expected = []
-    for g, q0 in ((slice(0, 3), p.accel_psd_rotation_rad2_s3),
-                  (slice(3, 6), p.accel_psd_translation_mm2_s3)):
+    for g, q0 in (
+        (slice(0, 3), p.accel_psd_rotation_rad2_s3),
+        (slice(3, 6), p.accel_psd_translation_mm2_s3),
+    ):
         star = (v[g] @ v[g] - np.trace(s0[g, g])) / np.trace(hq[g, g])
         a = 1 - np.exp(-dt / 0.05)
         expected.append((1 - a) * q0 + a * star)
@@ -84,4 +93,6 @@ def test_adaptive_passes_check_estimator() -> None:
 
 def test_bounds_must_be_ordered() -> None:
     with pytest.raises(ValueError, match="must not exceed"):
-        AdaptiveCvParams(min_accel_psd_translation_mm2_s3=10.0, max_accel_psd_translation_mm2_s3=1.0)
+        AdaptiveCvParams(
+            min_accel_psd_translation_mm2_s3=10.0, max_accel_psd_translation_mm2_s3=1.0
+        )

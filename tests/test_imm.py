@@ -16,8 +16,15 @@ from mrisim.tracking import TrackerConfig, simulate_tracking
 
 def _samples(n: int, *, seed: int = 0, amplitude_deg: float = 0.5):
     motion = build_motion(
-        [NodMotion(axis="x", onset_s=0.1, duration_s=0.3, amplitude_deg=amplitude_deg,
-                   translation_mm=(0.0, 0.5, 0.2))],
+        [
+            NodMotion(
+                axis="x",
+                onset_s=0.1,
+                duration_s=0.3,
+                amplitude_deg=amplitude_deg,
+                translation_mm=(0.0, 0.5, 0.2),
+            )
+        ],
         duration_s=n * 0.005,
         rng=np.random.default_rng(seed),
     )

@@ -1,0 +1,52 @@
+"""The Ho-Kalman realisation against exact linear systems; the identified predictor's contract."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mrisim.estimators.hankel.identified import HankelKalmanEstimator, _stabilised, ho_kalman
+from mrisim.testing import check_estimator
+
+
+def _lti_trajectory(n_t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A constant, a ramp and a damped oscillation seen through 4 outputs."""
+    th = 0.2
+    a = np.zeros((4, 4))
+    a[:2, :2] = [[1.0, 1.0], [0.0, 1.0]]  # constant + ramp (double integrator)
+    a[2:, 2:] = 0.97 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    rng = np.random.default_rng(4)
+    c = rng.normal(size=(4, 4))
+    z0 = np.array([1.0, 0.05, 0.3, -0.2])
+    x = np.stack([c @ np.linalg.matrix_power(a, k) @ z0 for k in range(n_t)], axis=1)
+    return a, c, x
+
+
+def test_ho_kalman_recovers_the_system_and_its_continuation() -> None:
+    a, _, x = _lti_trajectory(60)
+    model = ho_kalman(x[:, :31], block_rows=15, max_order=4, order_tol=1e-8)
+    assert model is not None and model.order == 4
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(model.a)),
+        np.sort_complex(np.linalg.eigvals(a)),
+        atol=1e-6,
+    )
+    z = model.states[:, 0]
+    predicted = np.stack([model.c @ np.linalg.matrix_power(model.a, k) @ z for k in range(60)], 1)
+    np.testing.assert_allclose(predicted, x, atol=1e-6 * np.abs(x).max())
+
+
+def test_order_follows_the_singular_values() -> None:
+    _, _, x = _lti_trajectory(31)
+    assert ho_kalman(x, block_rows=15, max_order=2, order_tol=1e-8).order == 2
+    const = np.ones((3, 31))
+    assert ho_kalman(const, block_rows=15, max_order=4, order_tol=1e-8).order == 1
+
+
+def test_growing_modes_are_pulled_onto_the_unit_circle() -> None:
+    a = np.diag([1.2, 0.5])
+    lam = np.linalg.eigvals(_stabilised(a))
+    np.testing.assert_allclose(sorted(np.abs(lam)), [0.5, 1.0])
+
+
+def test_hankel_kalman_passes_check_estimator() -> None:
+    check_estimator(HankelKalmanEstimator, params={"window": 10})
