@@ -26,8 +26,9 @@
 # the recording `sub07` with the first tracker; the combination with the
 # least mean over the latencies of (rot/rot_static + trans/trans_static)/2 is
 # chosen and evaluated on every other trace and tracker. `ukf_paper` is the
-# UKF at the paper's nu = 1e-4, untuned; `imm_ca` adds the constant
-# acceleration model to the tuned IMM's defaults (does it earn its place?).
+# UKF at the paper's nu = 1e-4, untuned; `imm_ca` is the IMM with the
+# constant-acceleration model added, tuned on the same grid: does it earn its
+# place?
 #
 # Cost: about 6-8 minutes on 2 cores (see docs/sweeps-and-studies.md).
 name: latency
@@ -93,25 +94,33 @@ reference: static
 estimators:
   - static
   - kind: ukf
-    tune: {nu: [1.0e-8, 1.0e-7, 1.0e-6, 1.0e-5, 1.0e-4]}
+    tune: {nu: [1.0e-9, 1.0e-8, 1.0e-7, 1.0e-6, 1.0e-5, 1.0e-4]}
   - {kind: ukf, name: ukf_paper}
+  # kalman_cv on the rigid fit, as imm and adaptive (its default, the affine
+  # fit, carries the reference's noise into a larger translation bias)
   - kind: kalman_cv
+    params: {fit: rigid}
     tune:
-      accel_psd_rotation_rad2_s3: [1.0e-4, 1.0e-3, 1.0e-2]
-      accel_psd_translation_mm2_s3: [1.0, 10.0, 100.0]
+      accel_psd_rotation_rad2_s3: [1.0e-5, 1.0e-4, 1.0e-3]
+      accel_psd_translation_mm2_s3: [0.1, 1.0, 10.0]
   - kind: imm
     tune:
-      still_dwell_s: [2.0, 10.0]
-      accel_psd_translation_mm2_s3: [10.0, 100.0]
-  - {kind: imm, name: imm_ca, params: {models: [still, cv, ca]}}
+      still_psd_rotation_rad2_s: [1.0e-8, 1.0e-7, 1.0e-6]
+      still_psd_translation_mm2_s: [1.0e-4, 1.0e-3, 1.0e-2]
+  - kind: imm
+    name: imm_ca
+    params: {models: [still, cv, ca]}
+    tune:
+      still_psd_rotation_rad2_s: [1.0e-8, 1.0e-7, 1.0e-6]
+      still_psd_translation_mm2_s: [1.0e-4, 1.0e-3, 1.0e-2]
   - kind: adaptive
-    tune: {adapt_time_s: [0.05, 0.2, 1.0]}
+    tune: {adapt_time_s: [0.2, 1.0, 5.0], match_horizon_s: [0.05, 0.1, 0.2]}
   - kind: hankel
     predict_every: 6
-    tune: {window: [10, 20, 30]}
+    tune: {window: [20, 30]}
   - kind: hankel_kalman
     predict_every: 6
-    tune: {window: [20, 30], max_order: [2, 4]}
+    tune: {window: [30], max_order: [2, 3]}
 imaging:
   scenario: base/imaging.yaml
   latencies_spokes: [1, 4, 12]

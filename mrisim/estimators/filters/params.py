@@ -107,9 +107,16 @@ ImmModel = Literal["still", "cv", "ca"]
 class ImmParams(KalmanCvParams):
     """Parameters of :class:`~mrisim.estimators.filters.imm.ImmEstimator`.
 
-    The constant-velocity model's spectral densities, the priors, ``fit``,
-    ``recentre_deg`` and ``outlier_sigma`` are those of ``kalman_cv``.
+    The constant-velocity model's spectral densities, the priors,
+    ``recentre_deg`` and ``outlier_sigma`` are those of ``kalman_cv``; ``fit``
+    defaults to the rigid fit (the rigid observation model).
     """
+
+    fit: Literal["affine", "rigid"] = Field(
+        "rigid",
+        description="the fit each sample is reduced to: rigid (default), the 6-degree-of-freedom "
+        "fit on the rigid observation model; affine, the 12-parameter fit of complete samples",
+    )
 
     models: list[ImmModel] = Field(
         ["still", "cv"],
@@ -169,7 +176,14 @@ class AdaptiveCvParams(KalmanCvParams):
 
     ``accel_psd_*`` are the spectral densities at the first sample; the
     filter then estimates them from its innovations within the bounds below.
+    ``fit`` defaults to the rigid fit (the rigid observation model).
     """
+
+    fit: Literal["affine", "rigid"] = Field(
+        "rigid",
+        description="the fit each sample is reduced to: rigid (default), the 6-degree-of-freedom "
+        "fit on the rigid observation model; affine, the 12-parameter fit of complete samples",
+    )
 
     adapt_time_s: PositiveFloat = Field(
         0.2, le=1e4, description="forgetting time of the innovation covariance matching (s)"
