@@ -28,6 +28,10 @@ estimate is folded into ``R_ref`` beyond ``recentre_deg`` (mean and covariance
 of the angle and its rate transported with ``J_l``), and ``predict(t_s)``
 propagates the posterior at the newest sample time by ``t_s - t_n`` with
 filterpy's functional ``predict`` on copies, leaving the filter untouched.
+
+After the scan, :meth:`KalmanCvEstimator.smooth` runs the Rauch-Tung-Striebel
+smoother of this model over every sample
+(:mod:`mrisim.estimators.filters.smoother`).
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.estimators.filters.chart import TIME_EPS_S, ChartFilter, positive_definite
 from mrisim.estimators.filters.params import KalmanCvParams
+from mrisim.estimators.filters.smoother import RtsSmoothing
 from mrisim.estimators.outliers import gate_outliers
 from mrisim.estimators.rigid_fit import rigid_fit
 from mrisim.estimators.static import least_squares_state
@@ -124,7 +129,7 @@ def cv_process_noise(dt_s: float, psd: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
-class KalmanCvEstimator(ChartFilter):
+class KalmanCvEstimator(RtsSmoothing, ChartFilter):
     """Constant-velocity Kalman filter on the static fits.
 
     Parameters
@@ -226,6 +231,17 @@ class KalmanCvEstimator(ChartFilter):
                 kf.x, kf.P, F=cv_transition(dt_s), Q=cv_process_noise(dt_s, self._psd)
             )
         return self._pose_of(x)
+
+    def _rts_step(
+        self, x: NDArray[np.float64], p: NDArray[np.float64], dt_s: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Constant-velocity prediction ``F x`` and gain ``P F^T (F P F^T + Q)^-1``."""
+        if dt_s <= TIME_EPS_S:
+            return x, np.eye(x.size)
+        f = cv_transition(dt_s)
+        p_prior = f @ p @ f.T + cv_process_noise(dt_s, self._psd)
+        gain = np.linalg.solve(p_prior.T, (p @ f.T).T).T
+        return f @ x, gain
 
     def _measure(
         self, y: NDArray[np.float64]
