@@ -97,6 +97,12 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
         The densities at the first sample.
     initial_*_var_*, recentre_deg, fit, outlier_sigma
         As for ``kalman_cv``.
+
+    Notes
+    -----
+    Its ``smooth`` is ``kalman_cv``'s Rauch-Tung-Striebel smoother with the
+    densities of the last forward step (the forward pass adapts them first),
+    not with each step's own.
     """
 
     name = "adaptive"

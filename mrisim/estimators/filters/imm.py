@@ -160,6 +160,10 @@ class ImmEstimator(KalmanCvEstimator):
 
     name = "imm"
     Params = ImmParams
+    #: No smoother of its own: an IMM smoother mixes one backward pass per model
+    #: (not built here), and the constant-velocity RTS step it would inherit
+    #: ignores the other models; the retrospective correction uses the generic one.
+    smooth = None
 
     def __init__(self, params: ImmParams | None = None, /, **overrides: object) -> None:
         self.params = p = ImmParams.build(params, **overrides)
