@@ -190,26 +190,34 @@ class HankelKalmanEstimator(HankelEstimator):
         q = q + self.params.process_noise_floor * np.eye(n)
         h_full = self._b @ c  # (m, n)
         w_full = 1.0 / self._setup.noise_sigma**2  # type: ignore[union-attr]
+        hw_full = h_full.T * w_full  # (n, m): H^T W
+        hwh_full = hw_full @ h_full  # H^T W H of a complete sample, formed once
         z = z_seq[:, 0].copy()
         spread = np.atleast_2d(np.cov(z_seq)) if z_seq.shape[1] > 1 else np.eye(n)
         p = spread + q
-        ys = self._ys
+        ys = np.asarray(self._ys, dtype=np.float64)
+        finite = np.isfinite(ys)
+        complete = finite.all(axis=1)
+        eye = np.eye(n)
         for k, y in enumerate(ys):
             if k > 0:
                 z = a @ z
                 p = a @ p @ a.T + q
-            ok = np.isfinite(y)
-            if not ok.any():
-                continue
-            h = h_full[ok]
-            wt = w_full[ok]
-            try:
-                info = np.linalg.inv(p) + h.T @ (wt[:, None] * h)
-                p = np.linalg.inv(info)
+            if complete[k]:
+                hw, hwh, y_ok = hw_full, hwh_full, y
+            else:
+                ok = finite[k]
+                if not ok.any():
+                    continue
+                hw = hw_full[:, ok]
+                hwh = hw @ h_full[ok]
+                y_ok = y[ok]
+            try:  # (P^-1 + H^T W H)^-1 = (I + P H^T W H)^-1 P: one solve, no inverse
+                p = np.linalg.solve(eye + p @ hwh, p)
             except np.linalg.LinAlgError:
                 return None
             p = 0.5 * (p + p.T)
-            z = z + p @ (h.T @ (wt * (y[ok] - h @ z)))
+            z = z + p @ (hw @ y_ok - hwh @ z)
         return z
 
     def predict(self, t_s: float) -> Pose:
