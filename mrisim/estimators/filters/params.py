@@ -125,7 +125,7 @@ class ImmParams(KalmanCvParams):
         "(constant acceleration); each at most once, still first",
     )
     still_psd_rotation_rad2_s: PositiveFloat = Field(
-        1e-6,
+        1e-8,
         le=1e3,
         description="random-walk spectral density of the still model's rotation (rad^2/s)",
     )
@@ -186,10 +186,10 @@ class AdaptiveCvParams(KalmanCvParams):
     )
 
     adapt_time_s: PositiveFloat = Field(
-        0.2, le=1e4, description="forgetting time of the innovation covariance matching (s)"
+        1.0, le=1e4, description="forgetting time of the innovation covariance matching (s)"
     )
     match_horizon_s: PositiveFloat = Field(
-        0.1, le=10.0, description="span of the prediction whose error is matched (s)"
+        0.2, le=10.0, description="span of the prediction whose error is matched (s)"
     )
     min_accel_psd_rotation_rad2_s3: PositiveFloat = Field(
         1e-6,
