@@ -151,9 +151,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
     from mrisim.phantom import list_phantoms
 
     print("estimators:")
-    for name in registered_names():
+    names = registered_names()
+    width = max(len(n) for n in names)
+    for name in names:
         summary = BUILTINS[name].summary if name in BUILTINS else "(installed plug-in)"
-        print(f"  {name:<12} {summary}")
+        print(f"  {name:<{width}} {summary}")
     print("phantoms:   " + ", ".join(list_phantoms()))
     _list_presets()
     return 0
@@ -319,6 +321,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except MrisimInputError as exc:
         print(f"mrisim: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader went away (`mrisim list | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_FAILED
     except KeyboardInterrupt:
         print("mrisim: interrupted; nothing half-written was left", file=sys.stderr)
         return EXIT_INTERRUPTED

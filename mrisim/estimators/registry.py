@@ -111,7 +111,7 @@ BUILTINS: dict[str, BuiltinEstimator] = {
     "imm": BuiltinEstimator(
         "mrisim.estimators.filters.imm:ImmEstimator",
         "mrisim.estimators.filters.params:ImmParams",
-        "interacting multiple models (still head, constant velocity) on the static fits",
+        "interacting multiple models (still head, constant velocity) on the rigid fits",
     ),
     "adaptive": BuiltinEstimator(
         "mrisim.estimators.filters.adaptive:AdaptiveCvEstimator",
