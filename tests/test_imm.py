@@ -9,7 +9,7 @@ from scipy.linalg import expm
 
 from mrisim.estimators.filters.imm import ImmEstimator
 from mrisim.estimators.filters.params import ImmParams
-from mrisim.motion import NodMotion, build_motion
+from mrisim.motion import NodMotion, StepMotion, build_motion
 from mrisim.testing import check_estimator
 from mrisim.tracking import TrackerConfig, simulate_tracking
 
@@ -125,6 +125,27 @@ def test_mode_probabilities_follow_the_motion() -> None:
         (still if k < 20 else moving if 30 <= k < 70 else []).append(est.mode_probabilities[0])
     assert np.mean(still) > 0.8
     assert np.mean(moving) < np.mean(still)
+
+
+def test_a_jump_moves_the_probability_to_the_moving_model() -> None:
+    """A 5 mm jump (50 sigma): every model's likelihood underflows, and filterpy
+    clamps each to the same smallest float; in the log domain the moving model,
+    whose velocity prior is wider, is far likelier than the still one."""
+    motion = build_motion(
+        [StepMotion(onset_s=0.2, ramp_s=0.0, translation_mm=(5.0, 0.0, 0.0))],
+        duration_s=0.3,
+        rng=np.random.default_rng(0),
+    )
+    config = TrackerConfig(period_s=0.005)
+    setup, samples = simulate_tracking(motion, config, 0.3, np.random.default_rng(1))
+    est = ImmEstimator()
+    est.reset(setup)
+    jump = next(k for k, s in enumerate(samples) if s.t_s >= 0.2)
+    for s in samples[:jump]:
+        est.update(s)
+    assert est.mode_probabilities[0] > 0.9  # a still head
+    est.update(samples[jump])
+    assert est.mode_probabilities[0] < 1e-3
 
 
 def test_mode_transition_is_a_markov_chain_in_seconds() -> None:

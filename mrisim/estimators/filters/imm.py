@@ -1,10 +1,10 @@
 """Interacting multiple models: a still head, a moving one, mixed by their likelihoods.
 
-Each sample is reduced to a pose by the static fit, exactly as in
-:mod:`~mrisim.estimators.filters.kalman_cv` (the 12-parameter fit of a complete
-sample, the rigid fit of a partial one, with the fit's covariance propagated
-from the tracker noise), expressed as ``z = [w (rad); d (mm)]`` in the local
-rotation chart. Linear Kalman filters (filterpy's
+Each sample is reduced to a pose by the fit that ``fit`` names, as in
+:mod:`~mrisim.estimators.filters.kalman_cv` (by default here the rigid fit;
+``fit: affine``, the 12-parameter fit of a complete sample and the rigid fit
+of a partial one), with the fit's covariance propagated from the tracker
+noise, expressed as ``z = [w (rad); d (mm)]`` in the local rotation chart. Linear Kalman filters (filterpy's
 :class:`~filterpy.kalman.KalmanFilter`), one per model, track a common state
 
     x = [w; d; dw/dt; dd/dt]                       (models still, cv)
@@ -36,10 +36,12 @@ model's transition, the predicted mode probabilities), leaving the filters
 untouched. Re-centring of the rotation chart works as for the other filters
 (:mod:`~mrisim.estimators.filters.chart`), for every model at once.
 
-filterpy's IMM divides by the sum of the likelihood-weighted mode
-probabilities, which underflows to zero for a measurement that every model
-finds very unlikely (a jump of the head); the mode probabilities are then
-recomputed from the models' log-likelihoods.
+filterpy's IMM weights the mode probabilities by each model's likelihood,
+which it clamps to the smallest float where ``exp`` underflows: for a
+measurement every model finds very unlikely (a jump of the head) the clamped
+likelihoods are equal and the probabilities fall back to their prior. The
+mode probabilities are therefore always recomputed from the models'
+log-likelihoods, normalised in the log domain.
 """
 
 from __future__ import annotations
@@ -257,10 +259,10 @@ class ImmEstimator(KalmanCvEstimator):
         z, r = measurement
         for f in imm.filters:
             f.R = r
+        cbar = imm.cbar.copy()  # this step's prior mode probabilities (update replaces them)
         with np.errstate(divide="ignore", invalid="ignore", under="ignore"):
             imm.update(z)
-        if not (np.all(np.isfinite(imm.mu)) and imm.mu.sum() > 0):
-            self._mode_probabilities_from_log_likelihoods()
+        self._mode_probabilities_from_log_likelihoods(cbar)  # filterpy's clamp, above
         for f in imm.filters:
             f.P = positive_definite(f.P)
         self._recentre_models()
@@ -285,15 +287,15 @@ class ImmEstimator(KalmanCvEstimator):
 
     # -- internals -----------------------------------------------------------------
 
-    def _mode_probabilities_from_log_likelihoods(self) -> None:
+    def _mode_probabilities_from_log_likelihoods(self, cbar: NDArray[np.float64]) -> None:
         """Mode probabilities ``cbar_j L_j`` normalised in the log domain (no underflow)."""
         imm = self._require_imm()
         ll = np.array([f.log_likelihood for f in imm.filters], dtype=np.float64)
         ll = np.where(np.isfinite(ll), ll, -np.inf)
         if not np.isfinite(ll).any():
-            mu = imm.cbar.copy()
+            mu = cbar.copy()
         else:
-            mu = imm.cbar * np.exp(ll - ll.max())
+            mu = cbar * np.exp(ll - ll.max())
         imm.mu = mu / mu.sum()
         imm._compute_mixing_probabilities()
         imm._compute_state_estimate()
