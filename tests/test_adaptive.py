@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -85,6 +87,18 @@ def test_densities_fall_on_a_still_head_and_rise_when_it_moves() -> None:
     q_moving = est.densities
     assert q_still[1] < AdaptiveCvParams().accel_psd_translation_mm2_s3
     assert q_moving[1] > 10 * q_still[1]
+
+
+def test_first_samples_without_a_fit() -> None:
+    """Occluded first samples (all NaN) leave no history to match against: no error."""
+    setup, samples = _samples(80, 0.5)
+    est = AdaptiveCvEstimator()
+    est.reset(setup)
+    for k, s in enumerate(samples):
+        y = np.full_like(np.asarray(s.y), np.nan) if k < 3 else s.y
+        est.update(replace(s, y=y))
+    pose = est.predict(samples[-1].t_s + 0.005)
+    assert np.all(np.isfinite(pose.rotation)) and np.all(np.isfinite(pose.translation_mm))
 
 
 def test_adaptive_passes_check_estimator() -> None:

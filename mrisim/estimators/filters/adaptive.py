@@ -165,6 +165,8 @@ class AdaptiveCvEstimator(KalmanCvEstimator):
 
     def _match(self, t_s: float, z, r, dt_s: float) -> None:  # noqa: ANN001
         """Update the densities from the prediction error over ``match_horizon_s``."""
+        if not self._history:
+            return  # no fit yet (the first samples determined no pose)
         t_j, x_j, p_j, r_ref_j = self._history[0]
         span = t_s - t_j
         if span < self._horizon_s - TIME_EPS_S or not np.allclose(r_ref_j, self._r_ref):
