@@ -45,7 +45,30 @@ def test_order_follows_the_singular_values() -> None:
 def test_growing_modes_are_pulled_onto_the_unit_circle() -> None:
     a = np.diag([1.2, 0.5])
     lam = np.linalg.eigvals(_stabilised(a))
-    np.testing.assert_allclose(sorted(np.abs(lam)), [0.5, 1.0])
+    np.testing.assert_allclose(sorted(np.abs(lam)), [0.5 / 1.2, 1.0])
+    stable = np.diag([0.9, 0.5])
+    assert _stabilised(stable) is stable
+
+
+def test_noisy_ramp_keeps_its_velocity() -> None:
+    """A constant plus a ramp seen through 12 outputs with noise 1e-5: the realised
+    order-2 model continues the ramp (10 steps past the window) to about the
+    noise, whether or not noise made it slightly unstable."""
+    rng = np.random.default_rng(7)
+    errors, unstable = [], 0
+    for _ in range(40):
+        c = rng.normal(size=(12, 2))
+        k = np.arange(41)
+        truth = c @ np.stack([np.ones_like(k, dtype=float), 0.1 * k])
+        x = truth[:, :31] + 1e-5 * rng.normal(size=(12, 31))
+        model = ho_kalman(x, block_rows=15, max_order=2, order_tol=1e-8)
+        # a spectral radius of exactly one: the realisation was unstable and scaled
+        unstable += abs(np.max(np.abs(np.linalg.eigvals(model.a))) - 1.0) < 1e-12
+        z = model.states[:, 0]
+        ahead = model.c @ np.linalg.matrix_power(model.a, 40) @ z
+        errors.append(np.abs(ahead - truth[:, 40]).max() / np.abs(truth[:, 40] - truth[:, 30]).max())
+    assert unstable > 0  # the case the stabilisation is for occurs
+    assert np.median(errors) < 0.01
 
 
 def test_hankel_kalman_passes_check_estimator() -> None:

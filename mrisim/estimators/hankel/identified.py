@@ -78,13 +78,17 @@ class IdentifiedModel:
 
 
 def _stabilised(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a`` with eigenvalues of modulus above one scaled onto the unit circle."""
-    lam, vec = np.linalg.eig(a)
-    big = np.abs(lam) > 1.0
-    if not big.any():
-        return a
-    lam = np.where(big, lam / np.abs(lam), lam)
-    return np.real(vec @ np.diag(lam) @ np.linalg.inv(vec))
+    """``a`` scaled by ``1 / rho`` where its spectral radius ``rho`` exceeds one.
+
+    The largest mode lands on the unit circle and every other shrinks by the
+    same factor, which is close to one for the slightly unstable pair that a
+    noisy constant-plus-ramp realises. Moving only the outside eigenvalues
+    (``V diag(lambda) V^-1``) would instead change ``a`` by about
+    ``(rho - 1) cond(V)``, and a nearly defective ramp pair has ``cond(V)``
+    of about ``1 / (rho - 1)``: its velocity would be halved.
+    """
+    rho = float(np.max(np.abs(np.linalg.eigvals(a))))
+    return a / rho if rho > 1.0 else a
 
 
 def ho_kalman(
