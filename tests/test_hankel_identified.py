@@ -66,7 +66,9 @@ def test_noisy_ramp_keeps_its_velocity() -> None:
         unstable += abs(np.max(np.abs(np.linalg.eigvals(model.a))) - 1.0) < 1e-12
         z = model.states[:, 0]
         ahead = model.c @ np.linalg.matrix_power(model.a, 40) @ z
-        errors.append(np.abs(ahead - truth[:, 40]).max() / np.abs(truth[:, 40] - truth[:, 30]).max())
+        errors.append(
+            np.abs(ahead - truth[:, 40]).max() / np.abs(truth[:, 40] - truth[:, 30]).max()
+        )
     assert unstable > 0  # the case the stabilisation is for occurs
     assert np.median(errors) < 0.01
 

@@ -85,6 +85,48 @@ def test_no_regret_by_hand() -> None:
     assert out["wins"] == {"a": 1, "b": 1, "c": 0}
 
 
+def test_a_failed_cell_is_the_worst_ratio() -> None:
+    """A NaN mean (a non-finite prediction) counts as infinitely worse, never as a win."""
+    base = {"tracker": "t", "trace": "x", "role": "recording", "latency_spokes": 1}
+    rows = [
+        {**base, "estimator": "a", "rot_err_mean_deg": 1.0, "trans_err_mean_mm": 1.0},
+        {**base, "estimator": "b", "rot_err_mean_deg": float("nan"), "trans_err_mean_mm": 1.0},
+    ]
+    out = no_regret(rows)
+    assert out["worst"]["b"]["ratio"] == float("inf")
+    assert out["meets_target"] == ["a"]
+    assert out["wins"] == {"a": 2, "b": 0}  # rotation, and the translation tie (first listed)
+
+
+_STUDY = (
+    "name: bad\nduration_s: 5\nspoke_ms: 5\nlatencies_spokes: [1, 4]\n"
+    "trackers: [{name: t, period_ms: 5}]\n"
+    "recordings: [{name: r1, motion: []}, {name: r2, motion: []}]\n"
+    "tune_on: r1\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ("estimators: [static, kalman_cv]\nreference: nope\n", "reference 'nope'"),
+        ("estimators: [kalman_cv]\n", "reference 'static'"),
+        ("estimators: [static]\nwarmup_s: 0.01\n", "warmup_s"),
+    ],
+)
+def test_bad_reference_and_warmup_are_refused(tmp_path, extra: str, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(_STUDY + extra)
+    with pytest.raises(MrisimInputError, match=message):
+        load_latency(path)
+
+
+def test_any_estimator_may_be_the_reference(tmp_path) -> None:
+    path = tmp_path / "ok.yaml"
+    path.write_text(_STUDY + "estimators: [kalman_cv]\nreference: kalman_cv\n")
+    assert load_latency(path).reference == "kalman_cv"
+
+
 def test_tune_on_must_be_a_recording(tmp_path) -> None:
     text = (
         "name: bad\nduration_s: 5\nspoke_ms: 5\nlatencies_spokes: [1]\n"

@@ -2,7 +2,7 @@
 
 ``mrisim latency FILE`` (:func:`run_latency`) tracks every trace with every
 estimator, predicting 1 to N spokes ahead, after tuning each estimator's
-parameters on one real recording (:mod:`mrisim.latency.tuning`), and images a
+parameters on one real recording (the protocol in :mod:`mrisim.latency.run`), and images a
 small scenario at three latencies. See docs/sweeps-and-studies.md.
 """
 

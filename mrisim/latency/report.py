@@ -29,6 +29,24 @@ def write_rows_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             )
 
 
+def _finite_or_inf(value: float) -> float:
+    """``value``, or inf where it is not finite (an estimator that failed a cell)."""
+    return value if np.isfinite(value) else float("inf")
+
+
+def _least(values: dict[str, float]) -> float:
+    """The least finite error of a cell (inf if none is finite)."""
+    return min(_finite_or_inf(v) for v in values.values())
+
+
+def _ratio(value: float, best: float) -> float:
+    """Error over the cell's best: 1 where both are zero, inf where ``value`` is not finite."""
+    value = _finite_or_inf(value)
+    if best <= 0.0:
+        return 1.0 if value <= 0.0 else float("inf")
+    return value / best
+
+
 def no_regret(rows: list[dict[str, Any]]) -> dict[str, Any]:
     """Each estimator's worst ratio to the best over the evaluation cells, and its wins.
 
@@ -47,16 +65,16 @@ def no_regret(rows: list[dict[str, Any]]) -> dict[str, Any]:
     worst: dict[str, dict[str, Any]] = {}
     wins: dict[str, list[str]] = {e: [] for e in estimators}
     for key, values in cells.items():
-        best = min(values.values())
-        winner = min(values, key=values.get)
+        best = _least(values)
+        winner = min(values, key=lambda e: _finite_or_inf(values[e]))
         wins[winner].append("/".join(str(k) for k in key))
         for e, v in values.items():
-            ratio = v / best if best > 0 else 1.0
+            ratio = _ratio(v, best)
             if e not in worst or ratio > worst[e]["ratio"]:
                 worst[e] = {"ratio": ratio, "cell": "/".join(str(k) for k in key)}
     by_metric = {
         e: {
-            m: float(max(v[e] / min(v.values()) for k, v in cells.items() if k[3] == m and e in v))
+            m: float(max(_ratio(v[e], _least(v)) for k, v in cells.items() if k[3] == m and e in v))
             for m in _METRICS
         }
         for e in estimators

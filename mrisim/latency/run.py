@@ -29,7 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from mrisim.config import load_yaml
 from mrisim.estimators import EstimatorSpec, build_estimator
@@ -141,9 +140,10 @@ def track_latencies(
                 tr[j, k] = pose.translation_mm
     out: dict[str, Any] = {"rot_deg": [], "trans_mm": [], "n": int(spokes.size)}
     for j in range(len(latencies_s)):
-        ok = np.isfinite(tr[j, :, 0])
+        # every scored spoke is predicted (warmup_s exceeds the largest latency); a
+        # non-finite prediction makes the mean NaN rather than dropping the spoke
         r_err, t_err = pose_errors(
-            rot[j, ok], tr[j, ok], trace["rot_true"][scored][ok], trace["d_true"][scored][ok]
+            rot[j], tr[j], trace["rot_true"][scored], trace["d_true"][scored]
         )
         out["rot_deg"].append(float(np.mean(r_err)))
         out["trans_mm"].append(float(np.mean(t_err)))
@@ -153,10 +153,11 @@ def track_latencies(
 
 
 def _score(res: dict[str, Any], ref: dict[str, Any]) -> float:
-    """Mean over latencies of (rot / rot_ref + trans / trans_ref) / 2."""
+    """Mean over latencies of (rot / rot_ref + trans / trans_ref) / 2; inf if not finite."""
     r = np.array(res["rot_deg"]) / np.array(ref["rot_deg"])
     t = np.array(res["trans_mm"]) / np.array(ref["trans_mm"])
-    return float(np.mean(0.5 * (r + t)))
+    score = float(np.mean(0.5 * (r + t)))
+    return score if np.isfinite(score) else float("inf")
 
 
 def _jobs_run(jobs, workers, progress, desc):  # noqa: ANN001, ANN202 - thin wrapper
@@ -235,10 +236,12 @@ def run_latency(
         for j, (_, est) in enumerate(variants)
     ]
     tuned = _jobs_run(jobs, workers, progress, f"latency {spec.name}: tuning")
-    ref = tuned[(spec.reference, 0)]
     tuning_rows = []
     chosen: dict[str, EstimatorSpec] = {}
     chosen_params: dict[str, dict[str, Any]] = {}
+    # the reference first, so that the others are scored against its chosen variant
+    ref_runs = [tuned[(spec.reference, j)] for j in range(len(grid[spec.reference]))]
+    ref = ref_runs[int(np.argmin([_score(r, ref_runs[0]) for r in ref_runs]))]
     for label, variants in grid.items():
         scores = [_score(tuned[(label, j)], ref) for j in range(len(variants))]
         best = int(np.argmin(scores))
@@ -325,7 +328,3 @@ def run_latency(
 def tuning_rows_for(rows: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
     """The tuning rows of one estimator, in grid order."""
     return [r for r in rows if r["estimator"] == label]
-
-
-def _unused(x: NDArray) -> None:  # pragma: no cover - keeps numpy typing import used
-    del x

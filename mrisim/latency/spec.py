@@ -94,8 +94,9 @@ class LatencySpec(StrictModel):
     recordings: list[StudyTrace] = Field(min_length=2, description="real recordings")
     synthetic: list[StudyTrace] = Field(default_factory=list, description="synthetic traces")
     tune_on: Label = Field(description="the recording every parameter is tuned on")
-    estimators: list[TunedEstimator] = Field(min_length=1)
+    # before `estimators`, whose validator checks that it names one of them
     reference: Label = Field("static", description="label the tuning score is relative to")
+    estimators: list[TunedEstimator] = Field(min_length=1)
     predict_every: Int = Field(1, ge=1)
     imaging: ImagingSpec | None = None
     output: str | None = None
@@ -126,9 +127,11 @@ class LatencySpec(StrictModel):
         dupes = sorted({x for x in labels if labels.count(x) > 1})
         if dupes:
             raise ValueError(f"estimator labels must be unique; repeated: {', '.join(dupes)}")
-        ref = info.data.get("reference", "static")
-        if ref not in labels:
-            raise ValueError(f"the reference {ref!r} is not among the estimators")
+        ref = info.data.get("reference")
+        if ref is not None and ref not in labels:
+            raise ValueError(
+                f"the reference {ref!r} is not among the estimators; allowed: {', '.join(labels)}"
+            )
         return estimators
 
     @model_validator(mode="after")
@@ -137,6 +140,11 @@ class LatencySpec(StrictModel):
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
             raise ValueError(f"trace names must be unique; repeated: {', '.join(dupes)}")
+        longest_s = self.latencies_spokes[-1] * self.spoke_ms / 1e3
+        if self.warmup_s <= longest_s:
+            raise ValueError(
+                f"warmup_s ({self.warmup_s:g} s) must exceed the largest latency ({longest_s:g} s)"
+            )
         return self
 
     @property

@@ -4,8 +4,9 @@ Each sample is reduced to a pose by the fit that ``fit`` names, as in
 :mod:`~mrisim.estimators.filters.kalman_cv` (by default here the rigid fit;
 ``fit: affine``, the 12-parameter fit of a complete sample and the rigid fit
 of a partial one), with the fit's covariance propagated from the tracker
-noise, expressed as ``z = [w (rad); d (mm)]`` in the local rotation chart. Linear Kalman filters (filterpy's
-:class:`~filterpy.kalman.KalmanFilter`), one per model, track a common state
+noise, expressed as ``z = [w (rad); d (mm)]`` in the local rotation chart.
+Linear Kalman filters (filterpy's :class:`~filterpy.kalman.KalmanFilter`),
+one per model, track a common state
 
     x = [w; d; dw/dt; dd/dt]                       (models still, cv)
     x = [w; d; dw/dt; dd/dt; d2w/dt2; d2d/dt2]      (with ca)
