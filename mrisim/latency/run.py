@@ -6,9 +6,11 @@ samples stamped at or before ``T - L`` (the feeding rule of :mod:`mrisim.feed`
 with a fixed latency). :func:`track_latencies` therefore updates the
 estimator sample by sample and, after sample ``n``, predicts every scored
 spoke ``T`` with ``t_n + L <= T < t_(n+1) + L``, for every latency ``L``:
-exactly the predictions of one run per latency, since ``predict`` does not
-change an estimator's state (the contract; a window solver keeps one warm
-start per horizon). With a tracker at one sample per spoke the horizon is
+the predictions of one run per latency, since ``predict`` does not change
+an estimator's state (the contract): exactly for the filters (the tests
+compare ``ukf`` and ``imm``); for the Hankel estimators within the window
+solver's tolerance, since each keeps one warm start per horizon and the
+latencies' horizons overlap with a slower tracker. With a tracker at one sample per spoke the horizon is
 ``L``; with a slower tracker it runs from ``L`` to ``L`` plus one sample
 period, as on a scanner.
 
