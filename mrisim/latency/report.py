@@ -100,7 +100,8 @@ def step_ratios(rows: list[dict[str, Any]], *, tracker: str) -> dict[str, dict[s
         if r["tracker"] == tracker and r["latency_spokes"] == rows[0]["latency_spokes"]:
             steps[r["estimator"]].append(float(r["update_ms"]) + float(r["predict_ms"]))
     med = {e: float(np.median(v)) for e, v in steps.items()}
-    ukf = next((med[e] for e in med if e.startswith("ukf")), float("nan"))
+    # the estimator labelled ukf, else the first whose label starts so
+    ukf = med.get("ukf", next((med[e] for e in med if e.startswith("ukf")), float("nan")))
     return {e: {"step_ms": m, "ratio_to_ukf": m / ukf} for e, m in med.items()}
 
 
