@@ -10,9 +10,9 @@ the predictions of one run per latency, since ``predict`` does not change
 an estimator's state (the contract): exactly for the filters (the tests
 compare ``ukf`` and ``imm``); for the Hankel estimators within the window
 solver's tolerance, since each keeps one warm start per horizon and the
-latencies' horizons overlap with a slower tracker. With a tracker at one sample per spoke the horizon is
-``L``; with a slower tracker it runs from ``L`` to ``L`` plus one sample
-period, as on a scanner.
+latencies' horizons overlap with a slower tracker. With a tracker at one
+sample per spoke the horizon is ``L``; with a slower tracker it runs from
+``L`` to ``L`` plus one sample period, as on a scanner.
 
 Protocol. Every estimator's tuning grid (every combination of its ``tune``
 values) is tracked on the recording ``tune_on`` with the first tracker; the
