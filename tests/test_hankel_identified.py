@@ -45,9 +45,21 @@ def test_order_follows_the_singular_values() -> None:
 def test_growing_modes_are_pulled_onto_the_unit_circle() -> None:
     a = np.diag([1.2, 0.5])
     lam = np.linalg.eigvals(_stabilised(a))
-    np.testing.assert_allclose(sorted(np.abs(lam)), [0.5 / 1.2, 1.0])
+    np.testing.assert_allclose(sorted(np.abs(lam)), [0.5, 1.0])
     stable = np.diag([0.9, 0.5])
     assert _stabilised(stable) is stable
+    # a constant mode beside a growing one keeps its eigenvalue one
+    rng = np.random.default_rng(3)
+    basis = rng.normal(size=(3, 3))
+    mixed = basis @ np.diag([1.0, 1.15, 0.5]) @ np.linalg.inv(basis)
+    lam = np.sort(np.abs(np.linalg.eigvals(_stabilised(mixed))))
+    np.testing.assert_allclose(lam, [0.5, 1.0, 1.0], atol=1e-9)
+    # a growing complex pair is scaled onto the circle, its angle kept
+    th = 0.3
+    rot = 1.1 * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    lam = np.linalg.eigvals(_stabilised(rot))
+    np.testing.assert_allclose(np.abs(lam), [1.0, 1.0])
+    np.testing.assert_allclose(np.sort(np.abs(np.angle(lam))), [th, th])
 
 
 def test_noisy_ramp_keeps_its_velocity() -> None:

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import schur
 
 from mrisim.estimators.hankel.estimator import HankelEstimator
 from mrisim.estimators.hankel.identified_params import HankelKalmanParams
@@ -78,17 +79,37 @@ class IdentifiedModel:
 
 
 def _stabilised(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``a`` scaled by ``1 / rho`` where its spectral radius ``rho`` exceeds one.
+    """``a`` with its modes of modulus above one moved onto the unit circle.
 
-    The largest mode lands on the unit circle and every other shrinks by the
-    same factor, which is close to one for the slightly unstable pair that a
-    noisy constant-plus-ramp realises. Moving only the outside eigenvalues
-    (``V diag(lambda) V^-1``) would instead change ``a`` by about
-    ``(rho - 1) cond(V)``, and a nearly defective ramp pair has ``cond(V)``
-    of about ``1 / (rho - 1)``: its velocity would be halved.
+    In the real Schur form ``a = Z T Z^T`` (``Z`` orthogonal, ``T``
+    quasi-triangular) each 1 x 1 diagonal block of modulus above one is set to
+    its sign and each 2 x 2 block (a complex pair) of modulus ``r > 1`` is
+    divided by ``r``; the other modes and the couplings above the diagonal are
+    kept. ``a`` changes by about ``|lambda| - 1``, however nearly defective it
+    is: a noisy constant-plus-ramp realises a pair ``1 +- delta`` whose
+    eigenvectors are nearly parallel, and rescaling through them
+    (``V diag(lambda) V^-1``) changed ``a`` by about a half, halving the
+    ramp's velocity, while dividing all of ``a`` by its spectral radius would
+    shrink the constant mode.
     """
-    rho = float(np.max(np.abs(np.linalg.eigvals(a))))
-    return a / rho if rho > 1.0 else a
+    t, z = schur(a, output="real")
+    n = t.shape[0]
+    changed = False
+    i = 0
+    while i < n:
+        if i + 1 < n and t[i + 1, i] != 0.0:  # a 2 x 2 block: a complex pair
+            block = t[i : i + 2, i : i + 2]
+            r = float(np.sqrt(abs(np.linalg.det(block))))
+            if r > 1.0:
+                t[i : i + 2, i : i + 2] = block / r
+                changed = True
+            i += 2
+        else:
+            if abs(t[i, i]) > 1.0:
+                t[i, i] = np.sign(t[i, i])
+                changed = True
+            i += 1
+    return z @ t @ z.T if changed else a
 
 
 def ho_kalman(
