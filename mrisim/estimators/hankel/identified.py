@@ -160,7 +160,7 @@ class HankelKalmanEstimator(HankelEstimator):
     window, eps_sigma, eps_mm, warm_start, solver, outlier_sigma, active, admm, ipm
         The Hankel window and its solver, as for ``hankel``.
     max_order : int
-        Largest order of the realised model (default 2).
+        Largest order of the realised model (default 3).
     order_tol : float
         Relative singular-value threshold of the order (default 1e-4).
     block_rows : int, optional

@@ -18,7 +18,7 @@ class HankelKalmanParams(HankelParams):
     """
 
     max_order: Int = Field(
-        2, ge=1, le=12, description="largest order n of the realised state-space model"
+        3, ge=1, le=12, description="largest order n of the realised state-space model"
     )
     order_tol: PositiveFloat = Field(
         1e-4,
