@@ -8,7 +8,7 @@ import math
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mrisim.cli import main
@@ -182,6 +182,8 @@ class Misbehaving:
     how=st.sampled_from(["raise", "write", "nan", "shift_nan", "reflect", "wrong_type"]),
     at=st.integers(0, 8),
 )
+@example(method="reset", how="raise", at=0)  # harmful: the one reset raises
+@example(method="reset", how="raise", at=1)  # harmless: reset is called once
 def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, method, how, at):
     (tmp_path / "misbehaving_plugin.py").write_text(PLUGIN)
     data = copy.deepcopy(TINY)
@@ -199,7 +201,7 @@ def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, method, how, a
     status = main(["run", str(path), "--out", str(out), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     harmful = (
-        how == "raise"
+        (how == "raise" and (method != "reset" or at == 0))  # reset is called once
         or (method == "update" and how == "write")
         or (method == "predict" and how in ("nan", "shift_nan", "reflect", "wrong_type"))
     )
