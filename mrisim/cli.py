@@ -204,20 +204,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_FAILED if outcome.failures else 0
 
 
+def _run_study_file(run, args: argparse.Namespace, what: str, **options: object) -> int:  # noqa: ANN001
+    """Run a study file with ``run`` (study, robustness or latency) and print its wall time."""
+    _check_workers(args.workers)
+    start = time.perf_counter()
+    progress = not args.no_progress
+    run(args.study, out_dir=args.out, workers=args.workers, progress=progress, **options)
+    print(f"{args.study}: {what} done in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     from mrisim.study import run_study
 
-    _check_workers(args.workers)
-    start = time.perf_counter()
-    run_study(
-        args.study,
-        out_dir=args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        progress=not args.no_progress,
-    )
-    print(f"{args.study}: study done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return _run_study_file(run_study, args, "study", scheduler=args.scheduler)
 
 
 def _cmd_trace(args: argparse.Namespace) -> int:
@@ -250,27 +250,13 @@ def _cmd_trace(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     from mrisim.robustness import run_robustness
 
-    _check_workers(args.workers)
-    start = time.perf_counter()
-    run_robustness(
-        args.study,
-        out_dir=args.out,
-        scheduler=args.scheduler,
-        workers=args.workers,
-        progress=not args.no_progress,
-    )
-    print(f"{args.study}: robustness study done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return _run_study_file(run_robustness, args, "robustness study", scheduler=args.scheduler)
 
 
 def _cmd_latency(args: argparse.Namespace) -> int:
     from mrisim.latency import run_latency
 
-    _check_workers(args.workers)
-    start = time.perf_counter()
-    run_latency(args.study, out_dir=args.out, workers=args.workers, progress=not args.no_progress)
-    print(f"{args.study}: latency study done in {time.perf_counter() - start:.1f} s")
-    return 0
+    return _run_study_file(run_latency, args, "latency study")
 
 
 def _check_workers(workers: int | None) -> None:
