@@ -30,7 +30,13 @@ from pathlib import Path
 from mrisim import __version__
 from mrisim.errors import MrisimInputError
 
-__all__ = ["MARKER", "check_output_dir", "check_writable_file", "atomic_output_dir"]
+__all__ = [
+    "MARKER",
+    "check_output_dir",
+    "check_writable_file",
+    "atomic_output_dir",
+    "study_output_dir",
+]
 
 #: The file that marks a folder as mrisim's output and lists what mrisim wrote there.
 MARKER = ".mrisim-output.json"
@@ -164,3 +170,10 @@ def atomic_output_dir(out_dir: str | Path, *, kind: str, where: str = "--out") -
     tmp.rename(out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def study_output_dir(name: str, output: str | None, base_dir: Path | None) -> Path:
+    """A study file's output folder: its ``output`` relative to the file, else results/NAME."""
+    if output is None:
+        return Path("results") / name
+    return (base_dir or Path.cwd()) / output

@@ -19,6 +19,7 @@ from mrisim.config import (
     validate_model,
 )
 from mrisim.estimators import EstimatorSpec, build_estimator
+from mrisim.output import study_output_dir
 from mrisim.scenario import TrackerSpec
 from mrisim.study.spec import StudyTrace
 
@@ -140,7 +141,7 @@ class LatencySpec(StrictModel):
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
             raise ValueError(f"trace names must be unique; repeated: {', '.join(dupes)}")
-        longest_s = self.latencies_spokes[-1] * self.spoke_ms / 1e3
+        longest_s = self.latencies_spokes[-1] * self.spoke_s
         if self.warmup_s <= longest_s:
             raise ValueError(
                 f"warmup_s ({self.warmup_s:g} s) must exceed the largest latency ({longest_s:g} s)"
@@ -154,9 +155,7 @@ class LatencySpec(StrictModel):
 
     def output_dir(self) -> Path:
         """``output`` relative to the study file, else results/NAME."""
-        if self.output is None:
-            return Path("results") / self.name
-        return (self.base_dir or Path.cwd()) / self.output
+        return study_output_dir(self.name, self.output, self.base_dir)
 
 
 def with_params(est: EstimatorSpec, params: dict[str, Any], *, where: str, base_dir: Path | None):

@@ -40,6 +40,7 @@ from pydantic import Field, field_validator, model_validator
 from mrisim.config import GridValues, Label, PositiveFloat, StrictModel, load_yaml, validate_model
 from mrisim.errors import MrisimInputError
 from mrisim.estimators.spec import EstimatorSpec
+from mrisim.output import study_output_dir
 from mrisim.tracker_presets import list_presets
 
 __all__ = [
@@ -192,9 +193,7 @@ class RobustnessSpec(StrictModel):
 
     def output_dir(self) -> Path:
         """Where the results go: ``output`` relative to the file, else results/NAME."""
-        if self.output is None:
-            return Path("results") / self.name
-        return (self.base_dir or Path.cwd()) / self.output
+        return study_output_dir(self.name, self.output, self.base_dir)
 
     def scenario_path(self) -> Path:
         """The base scenario file."""

@@ -30,6 +30,7 @@ from mrisim.config import (
 )
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.motion import MotionComponent
+from mrisim.output import study_output_dir
 from mrisim.scenario import TrackerSpec
 from mrisim.tracking import TrackerConfig
 
@@ -255,9 +256,7 @@ class StudySpec(StrictModel):
 
     def output_dir(self) -> Path:
         """Where the results go: ``output`` relative to the study file, else results/NAME."""
-        if self.output is None:
-            return Path("results") / self.name
-        return (self.base_dir or Path.cwd()) / self.output
+        return study_output_dir(self.name, self.output, self.base_dir)
 
     def sweep(self, label: str) -> EstimatorSweep:
         """The sweep with this label."""
