@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mrisim.estimators import build_estimator
-from mrisim.tracking import TrackerConfig, simulate_tracking
+from mrisim.tracker.model import TrackerConfig, simulate_tracking
 
 #: (label, kind, params) of the estimators timed.
 ESTIMATORS = (

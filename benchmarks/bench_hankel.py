@@ -58,8 +58,8 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from mrisim.estimators.hankel import HankelEstimator, feasible_bounds  # noqa: E402
 from mrisim.estimators.hankel.options import ActiveOptions, AdmmOptions  # noqa: E402
 from mrisim.estimators.hankel.params import SOLVER_NAMES  # noqa: E402
-from mrisim.so3 import rotation_angle_deg  # noqa: E402
-from mrisim.tracking import TrackerConfig, simulate_tracking  # noqa: E402
+from mrisim.geometry.so3 import rotation_angle_deg  # noqa: E402
+from mrisim.tracker.model import TrackerConfig, simulate_tracking  # noqa: E402
 
 
 class NodWithStillPeriods:

@@ -16,9 +16,9 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
-from mrisim.phantom import load_phantom
-from mrisim.radial import RadialTrajectory, nyquist_spokes
-from mrisim.recon import Reconstructor
+from mrisim.phantom.phantom2d import load_phantom
+from mrisim.recon.nufft import Reconstructor
+from mrisim.scanner.trajectory import RadialTrajectory, nyquist_spokes
 
 
 def _median_s(fn: Callable[[], object], repeats: int) -> float:

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mrisim.acquisition import acquire
+from mrisim.run.simulation import build_estimators, prepare
+from mrisim.scanner.prospective import acquire
 from mrisim.scenario import load_scenario
-from mrisim.simulation import build_estimators, prepare
 
 DEFAULT = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"
 

@@ -36,12 +36,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from mrisim.acquisition import acquire  # noqa: E402
-from mrisim.recon import Reconstructor  # noqa: E402
-from mrisim.retrospective import smooth_poses  # noqa: E402
+from mrisim.recon.nufft import Reconstructor  # noqa: E402
+from mrisim.recon.spoke_correction import move_spokes, moved_density, residual_motion  # noqa: E402
+from mrisim.run.hybrid import smooth_poses  # noqa: E402
+from mrisim.run.simulation import build_estimators, prepare  # noqa: E402
+from mrisim.scanner.prospective import acquire  # noqa: E402
 from mrisim.scenario import load_scenario, parse_scenario  # noqa: E402
-from mrisim.simulation import build_estimators, prepare  # noqa: E402
-from mrisim.spoke_correction import move_spokes, moved_density, residual_motion  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[1] / "scenarios" / "receive_chain.yaml"
 

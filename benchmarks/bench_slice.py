@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_slice.py [--quick] [--json]``. Prints
 
 1. the largest error of the prisms' 3D transforms and slab signals against
    brute-force sums over a 0.03 mm grid (seeded random prisms, poses and
-   slabs, as in ``tests/test_shapes3d.py``), relative to ``F(0)``;
+   slabs, as in ``tests/phantom/test_shapes3d.py``), relative to ``F(0)``;
 2. the convergence of every quadrature: the change from the default node
    rule (scale 1) to scales 0.5, 2 and 4, relative to a scale-8 result, for
    the cases that need one (a disk cut by the slab's edge near its rim, a
@@ -42,14 +42,14 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrisim.config import load_yaml  # noqa: E402
-from mrisim.phantom import load_phantom  # noqa: E402
-from mrisim.physics import PlanarPhysics  # noqa: E402
-from mrisim.pose import Pose  # noqa: E402
+from mrisim.geometry.pose import Pose  # noqa: E402
+from mrisim.phantom.phantom2d import load_phantom  # noqa: E402
+from mrisim.phantom.shapes2d import Disk, DiskArray, Polygon, Rectangle  # noqa: E402
+from mrisim.phantom.shapes3d import Prism  # noqa: E402
+from mrisim.phantom.slice_profile import SliceProfile  # noqa: E402
+from mrisim.run.simulation import run_scenario  # noqa: E402
+from mrisim.scanner.spoke_physics import PlanarPhysics  # noqa: E402
 from mrisim.scenario import parse_scenario  # noqa: E402
-from mrisim.shapes2d import Disk, DiskArray, Polygon, Rectangle  # noqa: E402
-from mrisim.shapes3d import Prism  # noqa: E402
-from mrisim.simulation import run_scenario  # noqa: E402
-from mrisim.slice_profile import SliceProfile  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 H_MM = 0.03

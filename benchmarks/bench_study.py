@@ -5,7 +5,7 @@ Usage::
     python benchmarks/bench_study.py [--study scenarios/studies/paper_fig1.yaml]
                                      [--seconds 10] [--json]
 
-Every variant of the study runs (through :func:`mrisim.feed.track`, the same
+Every variant of the study runs (through :func:`mrisim.estimators.feed.track`, the same
 feeding rule as the study) over the first ``--seconds`` of the study's first
 trace, which includes a movement for the committed study, predicting at the
 study's times (every ``predict_every``-th sample). The table gives the
@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from mrisim.estimators import build_estimator
-from mrisim.feed import track
-from mrisim.study import load_study, simulate_trace, study_variants, tracker_samples
+from mrisim.estimators.feed import track
+from mrisim.experiments.study import load_study, simulate_trace, study_variants, tracker_samples
 
 DEFAULT_STUDY = Path(__file__).parents[1] / "scenarios" / "studies" / "paper_fig1.yaml"
 

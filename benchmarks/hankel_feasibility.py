@@ -6,7 +6,7 @@
 ``|y_t - B x| <= eps`` is empty (an exact Chebyshev LP per sample) and how
 often the bound rule of :func:`~mrisim.estimators.hankel.window.feasible_bounds`
 enlarges it. The accuracy of the estimators on tracker samples alone (no MRI)
-is measured by the tracking studies (:mod:`mrisim.study`).
+is measured by the tracking studies (:mod:`mrisim.experiments.study`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from mrisim.estimators.hankel.window import feasible_bounds
-from mrisim.tracking import TrackerConfig, simulate_tracking
+from mrisim.tracker.model import TrackerConfig, simulate_tracking
 
 __all__ = ["chebyshev_residual", "infeasible_fractions"]
 

@@ -98,10 +98,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from mrisim.io import write_run
-    from mrisim.metrics import metrics_table
+    from mrisim.run.folder import write_run
+    from mrisim.run.metrics import metrics_table
+    from mrisim.run.simulation import check_scenario, run_scenario
     from mrisim.scenario import load_scenario
-    from mrisim.simulation import check_scenario, run_scenario
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
@@ -125,8 +125,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
+    from mrisim.run.simulation import check_scenario
     from mrisim.scenario import load_scenario
-    from mrisim.simulation import check_scenario
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
@@ -148,7 +148,7 @@ def _checked_output(args: argparse.Namespace, scenario: object) -> Path:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from mrisim.estimators.registry import BUILTINS, registered_names
-    from mrisim.phantom import list_phantoms
+    from mrisim.phantom.phantom2d import list_phantoms
 
     print("estimators:")
     names = registered_names()
@@ -162,7 +162,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _list_presets() -> None:
-    from mrisim.tracker_presets import list_presets, load_preset
+    from mrisim.tracker.presets import list_presets, load_preset
 
     print("tracker presets (tracker: {preset: NAME}):")
     for name in list_presets():
@@ -181,7 +181,7 @@ def _cmd_warmup(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from mrisim.sweep import load_sweep, run_sweep
+    from mrisim.experiments.sweep import load_sweep, run_sweep
 
     _check_workers(args.workers)
     spec = load_sweep(args.sweep)
@@ -215,7 +215,7 @@ def _run_study_file(run, args: argparse.Namespace, what: str, **options: object)
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from mrisim.study import run_study
+    from mrisim.experiments.study import run_study
 
     return _run_study_file(run_study, args, "study", scheduler=args.scheduler)
 
@@ -223,15 +223,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_trace(args: argparse.Namespace) -> int:
     import json
 
-    from mrisim.motion_formats import FORMATS
-    from mrisim.output import check_writable_file
-    from mrisim.trace_summary import (
+    from mrisim.motion.formats import FORMATS
+    from mrisim.motion.summary import (
         format_summary,
         load_for_trace,
         summarize,
         trace_figure,
         write_mrisim_csv,
     )
+    from mrisim.output import check_writable_file
 
     if args.format is not None and args.format not in FORMATS:
         raise MrisimInputError(f"--format: {args.format!r}; allowed: {', '.join(FORMATS)}")
@@ -248,13 +248,13 @@ def _cmd_trace(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
-    from mrisim.robustness import run_robustness
+    from mrisim.experiments.robustness import run_robustness
 
     return _run_study_file(run_robustness, args, "robustness study", scheduler=args.scheduler)
 
 
 def _cmd_latency(args: argparse.Namespace) -> int:
-    from mrisim.latency import run_latency
+    from mrisim.experiments.latency import run_latency
 
     return _run_study_file(run_latency, args, "latency study")
 
@@ -265,7 +265,7 @@ def _check_workers(workers: int | None) -> None:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from mrisim.regenerate import regenerate
+    from mrisim.reproduce.figures import regenerate
 
     _check_workers(args.workers)
     timings = regenerate(

@@ -35,6 +35,7 @@ __all__ = [
     "parse_yaml",
     "load_yaml",
     "format_validation_error",
+    "require_unique",
     "validate_model",
     "Int",
     "Bool",
@@ -236,6 +237,28 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
             msg = "unknown key"
         parts.append(f"{_location(err['loc']) or '(top level)'}: {msg}")
     return f"{source}: " + "; ".join(parts)
+
+
+def require_unique(names: list[str], what: str, *, hint: str = "") -> None:
+    """Raise ``ValueError`` naming the repeated entries of ``names``.
+
+    The one unique-names check of every file kind (estimator labels, trace,
+    factor and seed names), for a field validator to call.
+
+    Parameters
+    ----------
+    names : list of str
+        The names, in file order.
+    what : str
+        What they name, plural (``"estimator labels"``).
+    hint : str, optional
+        Appended after the repeated names (``"give one a name"``).
+    """
+    seen: set[str] = set()
+    dupes = sorted({str(n) for n in names if n in seen or seen.add(n)})
+    if dupes:
+        tail = f"; {hint}" if hint else ""
+        raise ValueError(f"{what} must be unique; repeated: {', '.join(dupes)}{tail}")
 
 
 def validate_model(

@@ -23,15 +23,17 @@ from mrisim.config import (
     PositiveFloat,
     StrictModel,
     load_yaml,
+    require_unique,
     validate_model,
 )
 from mrisim.estimators.spec import EstimatorSpec
-from mrisim.motion import MotionComponent, ReplayMotion
-from mrisim.phantom import phantom_path
-from mrisim.slice_profile import ProfileKind
-from mrisim.tracker_presets import apply_preset
-from mrisim.tracker_spec import CalibrationErrorSpec, check_realism, tracker_models
-from mrisim.tracking import TrackerConfig, default_points_mm, default_vectors, geometry_problem
+from mrisim.motion.model import MotionComponent, ReplayMotion
+from mrisim.phantom.phantom2d import phantom_path
+from mrisim.phantom.slice_profile import ProfileKind
+from mrisim.tracker.model import TrackerConfig
+from mrisim.tracker.presets import apply_preset
+from mrisim.tracker.samples import default_points_mm, default_vectors, geometry_problem
+from mrisim.tracker.spec import CalibrationErrorSpec, check_realism, tracker_models
 
 __all__ = [
     "Scenario",
@@ -65,7 +67,7 @@ class ImageConfig(StrictModel):
 
 
 class CoilsConfig(StrictModel):
-    """Receive coils fixed in the scanner frame (:mod:`mrisim.coils`)."""
+    """Receive coils fixed in the scanner frame (:mod:`mrisim.scanner.coils`)."""
 
     count: int = Field(8, ge=1, le=64, description="number of coils")
     model: Literal["birdcage", "uniform"] = Field(
@@ -202,9 +204,9 @@ class RetrospectiveConfig(StrictModel):
 class TrackerSpec(StrictModel):
     """Tracker geometry, noise and timing as a scenario states them.
 
-    ``preset: NAME`` starts from ``trackers/NAME.yaml`` (:mod:`mrisim.tracker_presets`);
+    ``preset: NAME`` starts from ``trackers/NAME.yaml`` (:mod:`mrisim.tracker.presets`);
     the block's other keys override the preset's. The keys after ``reference``
-    model a real tracker (:mod:`mrisim.tracker_spec`); all are off by default.
+    model a real tracker (:mod:`mrisim.tracker.spec`); all are off by default.
     """
 
     preset: str | None = Field(None, description="a tracker preset (trackers/NAME.yaml)")
@@ -344,10 +346,7 @@ class Scenario(StrictModel):
     @field_validator("estimators")
     @classmethod
     def _unique(cls, specs: list[EstimatorSpec]) -> list[EstimatorSpec]:
-        labels = [s.label for s in specs]
-        dupes = sorted({x for x in labels if labels.count(x) > 1})
-        if dupes:
-            raise ValueError(f"estimator names must be unique; repeated: {', '.join(dupes)}")
+        require_unique([s.label for s in specs], "estimator names")
         return specs
 
     @property

@@ -23,14 +23,14 @@ from typing import Any
 
 import numpy as np
 
-from mrisim.acquisition import InvalidPoseError, check_pose
-from mrisim.estimators.contract import CONTRACT_METHODS, Estimator
+from mrisim.estimators.contract import CONTRACT_METHODS, Estimator, InvalidPoseError, check_pose
+from mrisim.estimators.feed import SampleFeed
 from mrisim.estimators.spec import EstimatorSpec, build_estimator
-from mrisim.feed import SampleFeed
-from mrisim.motion import Motion, NodMotion, build_motion
-from mrisim.pose import Pose
-from mrisim.so3 import rotation_angle_deg
-from mrisim.tracking import TrackerConfig, TrackerSample, TrackerSetup, simulate_tracking
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import rotation_angle_deg
+from mrisim.motion.model import Motion, NodMotion, build_motion
+from mrisim.tracker.model import TrackerConfig, simulate_tracking
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["check_estimator", "generated_tracker_data", "TrackerData"]
 
@@ -256,7 +256,7 @@ def check_estimator(
           ``update``, ``predict``;
         - *poses are finite rigid poses*: every prediction (before any
           sample, through missing entries and empty samples, at longer
-          horizons) is a :class:`~mrisim.pose.Pose` with a finite
+          horizons) is a :class:`~mrisim.geometry.pose.Pose` with a finite
           translation and a rotation in SO(3);
         - *inputs are read-only*: it does not write into samples or the set-up;
         - *predict does not change state*: asking twice gives the same pose,

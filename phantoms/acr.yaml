@@ -1,6 +1,6 @@
 # 3D model of the ACR large MRI phantom around slice 1 (and slice 11's wedges), for mrisim.
 #
-# Format: see the docstring of mrisim/phantom3d.py. Lengths in mm, angles in
+# Format: see the docstring of mrisim/phantom/phantom3d.py. Lengths in mm, angles in
 # degrees. Intensities ADD: each prism adds its intensity to what lies under it.
 #
 # Frame. x right and y up in the displayed axial image (as acr_slice1), z along

@@ -1,6 +1,6 @@
 # ACR-style model of slice 1 of the ACR large MRI phantom, for mrisim.
 #
-# Format: see the docstring of mrisim/phantom.py. Lengths in mm, angles in
+# Format: see the docstring of mrisim/phantom/phantom2d.py. Lengths in mm, angles in
 # degrees; scanner frame x right, y up (the displayed image's top is +y).
 # Intensities ADD: each shape adds its intensity to what lies under it.
 #

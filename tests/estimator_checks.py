@@ -4,9 +4,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from mrisim.feed import track
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample
+from mrisim.estimators.feed import track
+from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSample
 
 
 def run(est, setup, samples, horizon=1):

@@ -1,7 +1,7 @@
 """A third-party estimator, loaded by 'plugin_estimator:FirstSample' in a scenario."""
 
 from mrisim.estimators.static import static_fit
-from mrisim.pose import Pose
+from mrisim.geometry.pose import Pose
 
 
 class FirstSample:

@@ -1,4 +1,4 @@
-"""Helpers shared by the study tests (tests/test_study_*.py), imported as a plain module."""
+"""Helpers shared by the study tests (tests/experiments/test_study_*.py), a plain module."""
 
 from __future__ import annotations
 

@@ -3,8 +3,8 @@
 import pytest
 
 from mrisim.errors import MrisimInputError
+from mrisim.run.simulation import check_scenario
 from mrisim.scenario import load_scenario
-from mrisim.simulation import check_scenario
 
 
 def _error(write_yaml, data):
@@ -79,7 +79,7 @@ def test_module_class_estimator_reference(write_yaml, small_scenario):
 def test_every_shipped_scenario_and_sweep_validates():
     from pathlib import Path
 
-    from mrisim.sweep import load_sweep
+    from mrisim.experiments.sweep import load_sweep
 
     root = Path(__file__).resolve().parents[1] / "scenarios"
     scenarios = sorted(root.glob("*.yaml"))
@@ -89,7 +89,7 @@ def test_every_shipped_scenario_and_sweep_validates():
     for path in sorted((root / "sweeps").glob("*.yaml")):
         spec = load_sweep(path)
         assert (path.parent / spec.scenario).is_file()
-    from mrisim.study import load_study
+    from mrisim.experiments.study import load_study
 
     studies = sorted(root.glob("studies*/*.yaml"))
     assert len(studies) >= 2

@@ -20,7 +20,7 @@ Rules
 
 Optional: ``smooth(setup, samples, times_s)``, the non-causal estimate after
 the scan, used by the retrospective (hybrid) correction
-(:mod:`mrisim.retrospective`). It is given every tracker sample (past and
+(:mod:`mrisim.run.hybrid`). It is given every tracker sample (past and
 future of each time) and returns one pose per time. It works from its
 arguments and the estimator's parameters alone: it must not change the
 estimator's state (a ``predict`` or ``update`` after it gives what it would
@@ -36,10 +36,13 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+import numpy as np
 
-__all__ = ["Estimator", "CONTRACT_METHODS", "OPTIONAL_METHODS"]
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import is_rotation
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
+
+__all__ = ["Estimator", "CONTRACT_METHODS", "OPTIONAL_METHODS", "InvalidPoseError", "check_pose"]
 
 #: The methods every estimator has.
 CONTRACT_METHODS = ("reset", "update", "predict")
@@ -80,3 +83,25 @@ class Estimator(Protocol):
     # def smooth(self, setup: TrackerSetup, samples: Sequence[TrackerSample],
     #            times_s: ArrayLike) -> list[Pose]:
     #     """Poses at ``times_s`` from every sample, past and future; no state change."""
+
+
+class InvalidPoseError(ValueError):
+    """An estimator returned something that is not a finite rigid pose."""
+
+
+def check_pose(pose: object, label: str, spoke: int) -> Pose:
+    """``pose`` if it is a finite rigid pose; otherwise :class:`InvalidPoseError` saying why.
+
+    The message names the estimator, the spoke and the part at fault (not a
+    Pose, a translation that is not finite, a rotation that is not in SO(3)).
+    """
+    where = f"estimator {label!r} returned an invalid pose at spoke {spoke}"
+    if not isinstance(pose, Pose):
+        raise InvalidPoseError(f"{where}: a {type(pose).__name__}, not a mrisim.geometry.pose.Pose")
+    if not np.all(np.isfinite(pose.translation_mm)):
+        raise InvalidPoseError(f"{where}: the translation is not finite ({pose.translation_mm})")
+    if not is_rotation(pose.rotation):
+        finite = np.all(np.isfinite(pose.rotation))
+        why = "not finite" if not finite else f"det {np.linalg.det(pose.rotation):.3g}"
+        raise InvalidPoseError(f"{where}: the rotation is not in SO(3) ({why})")
+    return pose

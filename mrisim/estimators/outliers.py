@@ -38,7 +38,7 @@ from pydantic import Field
 from mrisim.config import PositiveFloat
 from mrisim.estimators.params import EstimatorParams
 from mrisim.estimators.rigid_fit import RigidFit, rigid_fit, rigid_residuals
-from mrisim.tracking import TrackerSetup
+from mrisim.tracker.samples import TrackerSetup
 
 __all__ = ["OutlierParams", "gate_outliers", "GatedSample"]
 

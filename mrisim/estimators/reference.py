@@ -8,9 +8,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mrisim.estimators.params import EstimatorParams
-from mrisim.motion import RigidMotion
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose, RigidMotion
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["OracleEstimator", "NoCorrection", "NoParams"]
 

@@ -41,7 +41,7 @@ from mrisim.estimators.params import EstimatorParams
 
 if TYPE_CHECKING:
     from mrisim.estimators.contract import Estimator
-    from mrisim.motion import RigidMotion
+    from mrisim.geometry.pose import RigidMotion
 
 __all__ = [
     "ENTRY_POINT_GROUP",

@@ -16,7 +16,7 @@ over the measured rows ``i`` of one sample, with ``w_i = 1 / sigma_i^2``.
   the optimal translation is ``d = c - R c0`` (weighted centroids of the
   measured and reference points), and ``R`` is the nearest rotation to
   ``M = sum_i w_i (p_i - c)(p0_i - c0)^T + sum_j u_j v_j v0_j^T``
-  (:func:`~mrisim.so3.project_to_so3`, the determinant fix included). This is
+  (:func:`~mrisim.geometry.so3.project_to_so3`, the determinant fix included). This is
   the exact minimiser when every measured point and vector is complete and
   isotropically weighted.
 - **Gauss-Newton refinement** otherwise (a point with a missing coordinate,
@@ -42,8 +42,8 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from mrisim.pose import Pose
-from mrisim.so3 import project_to_so3
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import project_to_so3
 
 __all__ = ["RigidFit", "rigid_fit", "rigid_residuals"]
 

@@ -36,8 +36,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
 from mrisim.estimators.static import least_squares_state
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["smooth_static_fits", "interpolate_poses", "DEFAULT_HALF_WINDOW_S", "TIME_TOL_S"]
 

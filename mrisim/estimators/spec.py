@@ -27,7 +27,7 @@ from mrisim.estimators.registry import (
 
 if TYPE_CHECKING:
     from mrisim.estimators.contract import Estimator
-    from mrisim.motion import RigidMotion
+    from mrisim.geometry.pose import RigidMotion
 
 __all__ = ["EstimatorSpec", "build_estimator", "spec_search_dir"]
 

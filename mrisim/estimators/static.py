@@ -10,8 +10,8 @@ from pydantic import Field
 
 from mrisim.estimators.outliers import OutlierParams, gate_outliers
 from mrisim.estimators.rigid_fit import rigid_fit
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["StaticEstimator", "StaticParams", "static_fit", "least_squares_state"]
 

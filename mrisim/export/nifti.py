@@ -1,9 +1,9 @@
 """NIfTI images of a run: ``NAME.nii.gz`` (magnitude) and ``NAME_complex.nii.gz`` (complex64).
 
-The image ``img[i, j] = img[y, x]`` of mrisim's grid (``mrisim/grid.py``:
+The image ``img[i, j] = img[y, x]`` of mrisim's grid (``mrisim/geometry/grid.py``:
 pixel ``(i, j)`` at ``x = (j - N/2) D``, ``y = (N/2 - 1 - i) D``) is stored
 as the NIfTI array ``data[u, v, 0] = img[N - 1 - v, u]`` (``u`` along x,
-``v`` along y, i.e. :func:`mrisim.grid.image_to_modes`), with the affine::
+``v`` along y, i.e. :func:`mrisim.geometry.grid.image_to_modes`), with the affine::
 
     [[D, 0, 0, -N/2 D],
      [0, D, 0, -N/2 D],
@@ -24,7 +24,7 @@ import nibabel as nib
 import numpy as np
 from numpy.typing import NDArray
 
-from mrisim.grid import image_to_modes, pixel_size_mm
+from mrisim.geometry.grid import image_to_modes, pixel_size_mm
 
 __all__ = ["affine", "write_nifti"]
 

@@ -1,5 +1,5 @@
 # The latency study (issue 16): how far ahead must an estimator predict, and
-# which one is a no-regret default? `mrisim latency` (mrisim.latency), run by
+# which one is a no-regret default? `mrisim latency` (mrisim.experiments.latency), run by
 # `mrisim figures` into results/latency/; discussed in
 # results/latency_discussion.md.
 #
@@ -22,7 +22,7 @@
 # - one SYNTHETIC trace from mrisim's motion models with fast nods and shakes,
 #   which the recordings cannot supply; it is test material, not a recording.
 #
-# Protocol (mrisim/latency/run.py): every estimator's `tune` grid is tracked on
+# Protocol (mrisim/experiments/latency/run.py): every estimator's `tune` grid is tracked on
 # the recording `sub07` with the first tracker; the combination with the
 # least mean over the latencies of (rot/rot_static + trans/trans_static)/2 is
 # chosen and evaluated on every other trace and tracker. `ukf_paper` is the

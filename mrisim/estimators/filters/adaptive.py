@@ -50,7 +50,7 @@ from mrisim.estimators.filters.kalman_cv import (
     cv_transition,
 )
 from mrisim.estimators.filters.params import AdaptiveCvParams, KalmanCvParams
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["AdaptiveCvEstimator", "matching_estimate"]
 

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mrisim.pose import Pose
-from mrisim.so3 import recentre_transform, rotation_from_local
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import recentre_transform, rotation_from_local
 
 __all__ = ["ChartFilter", "TIME_EPS_S", "positive_definite"]
 

@@ -58,9 +58,9 @@ from scipy.spatial.transform import Rotation
 from mrisim.estimators.filters.chart import TIME_EPS_S, positive_definite
 from mrisim.estimators.filters.kalman_cv import KalmanCvEstimator, cv_process_noise
 from mrisim.estimators.filters.params import ImmParams
-from mrisim.pose import Pose
-from mrisim.so3 import recentre_transform, rotation_from_local
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import recentre_transform, rotation_from_local
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["ImmEstimator", "model_transition", "model_process_noise", "mode_generator"]
 

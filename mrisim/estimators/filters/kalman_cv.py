@@ -48,9 +48,9 @@ from mrisim.estimators.filters.smoother import RtsSmoothing
 from mrisim.estimators.outliers import gate_outliers
 from mrisim.estimators.rigid_fit import rigid_fit
 from mrisim.estimators.static import least_squares_state
-from mrisim.pose import Pose
-from mrisim.so3 import project_to_so3, so3_left_jacobian_inverse
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import project_to_so3, so3_left_jacobian_inverse
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["KalmanCvEstimator", "static_fit_pose_covariance", "cv_transition", "cv_process_noise"]
 

@@ -39,9 +39,9 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.estimators.filters.chart import TIME_EPS_S, ChartFilter
 from mrisim.estimators.smoothing import interpolate_poses
-from mrisim.pose import Pose
-from mrisim.so3 import recentre_transform, rotation_from_local
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import recentre_transform, rotation_from_local
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["FilteredStep", "RtsStep", "forward_pass", "rts_backward", "rts_smooth"]
 

@@ -46,9 +46,9 @@ from mrisim.estimators.filters.chart import TIME_EPS_S, ChartFilter, positive_de
 from mrisim.estimators.filters.params import UkfParams
 from mrisim.estimators.filters.smoother import RtsSmoothing
 from mrisim.estimators.outliers import gate_outliers
-from mrisim.pose import Pose
-from mrisim.so3 import rotation_from_local
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import rotation_from_local
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["UkfEstimator"]
 

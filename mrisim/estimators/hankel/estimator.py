@@ -50,8 +50,8 @@ from mrisim.estimators.hankel.window import WarmStart, complete_samples, solve_w
 from mrisim.estimators.outliers import gate_outliers
 from mrisim.estimators.rigid_fit import rigid_fit
 from mrisim.estimators.static import static_fit
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["HankelEstimator"]
 

@@ -44,7 +44,7 @@ from scipy.linalg import schur
 from mrisim.estimators.hankel.estimator import HankelEstimator
 from mrisim.estimators.hankel.identified_params import HankelKalmanParams
 from mrisim.estimators.hankel.params import HankelParams
-from mrisim.pose import Pose
+from mrisim.geometry.pose import Pose
 
 __all__ = ["HankelKalmanEstimator", "ho_kalman", "IdentifiedModel"]
 

@@ -26,8 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 from mrisim.estimators.hankel.params import HankelParams
 from mrisim.estimators.hankel.window import WarmStart, solve_window
 from mrisim.estimators.smoothing import interpolate_poses, smooth_static_fits
-from mrisim.pose import Pose
-from mrisim.tracking import TrackerSample, TrackerSetup
+from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = ["gridded_samples", "smooth_centred"]
 

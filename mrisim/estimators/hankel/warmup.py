@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mrisim.estimators.hankel.window import solve_window
-from mrisim.tracking import default_points_mm, default_vectors, observation_matrix
+from mrisim.tracker.samples import default_points_mm, default_vectors, observation_matrix
 
 __all__ = ["compile_kernels", "ensure_compiled"]
 

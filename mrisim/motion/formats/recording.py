@@ -1,0 +1,128 @@
+"""A recorded head-motion trajectory: time stamps and rigid transforms, in mrisim's frame.
+
+Every reader in :mod:`mrisim.motion.formats` returns a :class:`Recording`: the
+transform that maps the head frame to the device frame at each sample
+(``p_device = R p_head + d``), already converted from the file's own units,
+rotation convention and direction, but still on the **device's** axes. The
+device axes are mapped to mrisim's scanner axes by :func:`map_axes` (a signed
+permutation, given per format in :data:`mrisim.motion.formats.registry.FORMATS`
+and overridable with a replay's ``device_axes``).
+
+Poses are then taken relative to a reference sample ``t0``
+(``docs/conventions.md``, "Tracker frame and calibration")::
+
+    R_rel = R(t) R(t0)^T,        d_rel = d(t) - R_rel d(t0),
+
+which is :func:`relative_to`: the motion of the head since ``t0``, in the
+device frame.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from mrisim.errors import MrisimInputError
+
+__all__ = ["Recording", "AXIS_PATTERN", "axes_matrix", "map_axes", "relative_to", "invert"]
+
+#: One entry of a ``device_axes`` list: an optional sign and a device axis.
+AXIS_PATTERN = r"^[+-]?[xyz]$"
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Samples of a rigid head trajectory as a file holds them (head -> device).
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    format : str
+        Its format name (a key of ``FORMATS``).
+    t_s : ndarray, shape (n,)
+        Strictly increasing sample times (s), from the file or from
+        ``sample_period_s``.
+    rotations : ndarray, shape (n, 3, 3)
+        Head-to-device rotations.
+    translations_mm : ndarray, shape (n, 3)
+        Head-to-device translations (mm).
+    timed : bool
+        Whether the times come from the file (False: ``i * sample_period_s``).
+    """
+
+    path: Path
+    format: str
+    t_s: NDArray[np.float64]
+    rotations: NDArray[np.float64]
+    translations_mm: NDArray[np.float64]
+    timed: bool = True
+
+    @property
+    def n_samples(self) -> int:
+        """Number of samples."""
+        return int(self.t_s.size)
+
+
+def invert(
+    rotations: NDArray[np.float64], translations: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The inverse transforms: ``(R^T, -R^T d)`` for each ``(R, d)``."""
+    rot_t = np.transpose(rotations, (0, 2, 1))
+    return rot_t, -np.einsum("nij,nj->ni", rot_t, translations)
+
+
+def axes_matrix(device_axes: tuple[str, str, str] | list[str], *, where: str) -> NDArray:
+    """The signed permutation ``A`` with ``v_mrisim = A v_device``.
+
+    ``device_axes[i]`` names the device axis (with an optional sign) that
+    becomes mrisim's axis ``i`` (x, y, z): ``["-x", "-y", "z"]`` turns a
+    left-posterior-superior device frame into a right-anterior-superior one.
+    """
+    if len(device_axes) != 3 or not all(re.match(AXIS_PATTERN, a) for a in device_axes):
+        raise MrisimInputError(
+            f"{where}: device_axes must be three of x, y, z with optional signs, e.g. "
+            f"['-x', '-y', 'z']; got {list(device_axes)}"
+        )
+    letters = [a.lstrip("+-") for a in device_axes]
+    if sorted(letters) != ["x", "y", "z"]:
+        raise MrisimInputError(
+            f"{where}: device_axes must name each of x, y, z once; got {list(device_axes)}"
+        )
+    out = np.zeros((3, 3))
+    for i, axis in enumerate(device_axes):
+        out[i, "xyz".index(axis.lstrip("+-"))] = -1.0 if axis.startswith("-") else 1.0
+    return out
+
+
+def map_axes(recording: Recording, device_axes: NDArray) -> Recording:
+    """The recording with its transforms expressed on mrisim's axes.
+
+    With ``A`` from :func:`axes_matrix`, a transform ``(R, d)`` on the device
+    axes becomes ``(A R A^T, A d)``. ``A`` may be a reflection (FSL's
+    left-handed scaled-mm axes); ``A R A^T`` is a rotation either way.
+    """
+    a = np.asarray(device_axes, dtype=np.float64)
+    rot = np.einsum("ij,njk,lk->nil", a, recording.rotations, a)
+    return replace(recording, rotations=rot, translations_mm=recording.translations_mm @ a.T)
+
+
+def relative_to(
+    rotations: NDArray[np.float64],
+    translations_mm: NDArray[np.float64],
+    rot0: NDArray[np.float64],
+    d0_mm: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``R_rel = R R0^T`` and ``d_rel = d - R_rel d0``: the motion since the pose ``(R0, d0)``."""
+    rel = np.einsum("nij,kj->nik", rotations, rot0)
+    return rel, translations_mm - rel @ d0_mm
+
+
+def rotation_angles_deg(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation angle of each matrix (deg), from the rotation vector's norm."""
+    return np.degrees(np.linalg.norm(Rotation.from_matrix(rotations).as_rotvec(), axis=-1))

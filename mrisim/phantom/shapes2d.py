@@ -1,0 +1,634 @@
+"""Analytic 2D shapes with closed-form Fourier transforms, and their phantom-file entries.
+
+Each shape is the indicator function of a region times an intensity; its
+k-space is evaluated exactly at any coordinates, with the convention of
+``docs/conventions.md``::
+
+    F(k) = integral f(r) exp(-i 2 pi k . r) dr,     k in cycles/mm, r in mm.
+
+Shapes and their transforms (``q = 2 pi k``, ``J1`` the Bessel function):
+
+- ellipse, semi-axes ``a, b``, rotation ``theta``, centre ``r0``:
+  ``F = a b J1(2 pi rho) / rho exp(-i 2 pi k.r0)``, ``rho = sqrt(a^2 u^2 + b^2 v^2)``
+  with ``(u, v)`` the k-vector in the ellipse's own axes; ``pi a b`` at k = 0.
+  A disk is ``a = b``.
+- rectangle ``w x h``: ``F = w h sinc(w u) sinc(h v) exp(-i 2 pi k.r0)`` (numpy's
+  normalised sinc).
+- polygon (vertices counter-clockwise): ``F = (2i/|q|^2) sum_j (q x E_j) sinc(q.E_j)
+  exp(-i q.R_j)`` with ``E_j, R_j`` half the edge vector and the edge midpoint,
+  ``sinc(x) = sin x / x``. Near ``q = 0`` (the formula is 0/0 there) it switches to
+  the Taylor series of the exact transform, summed over a fan of triangles.
+- disk_array: an ``n_x x n_y`` lattice of equal disks at a pitch, rotated and
+  shifted; ``F = disk(k) exp(-i 2 pi k.r0) D_nx(p u) D_ny(p v)`` with the real
+  Dirichlet sums ``D_M(t) = sum_m cos(2 pi t (m - (M-1)/2))``. One entry in the
+  file stands for a whole hole array of a resolution insert, and its transform
+  costs one cosine per axis instead of one complex exponential per hole.
+
+The ``*Entry`` models are the validated phantom-file entries of the shapes
+(``mrisim.phantom.phantom2d`` for 2D phantoms; the cross-sections of the prisms of
+``mrisim.phantom.phantom3d``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Annotated, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+from scipy.special import j1
+
+from mrisim.config import FiniteFloat, Int, PositiveFloat
+
+__all__ = [
+    "Disk",
+    "Ellipse",
+    "Rectangle",
+    "Polygon",
+    "DiskArray",
+    "Shape",
+    "kspace_sum",
+    "ShapeEntryBase",
+    "DiskEntry",
+    "EllipseEntry",
+    "RectangleEntry",
+    "PolygonEntry",
+    "DiskArrayEntry",
+    "ShapeEntry",
+    "ENTRY_BY_TYPE",
+    "FiniteMm",
+    "PositiveMm",
+    "Point2",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+# --------------------------------------------------------------------------------------
+# Building blocks of the transforms
+# --------------------------------------------------------------------------------------
+
+
+def _jinc_envelope(rho: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``J1(2 pi rho) / rho`` for ``rho >= 0``, with its limit ``pi`` at 0.
+
+    For ``x = 2 pi rho < 1e-3`` the Taylor series ``2 pi (1/2 - x^2/16 + x^4/384)``
+    is used (truncation below 1e-22 relative); elsewhere scipy's ``j1`` is
+    accurate to rounding, so the quotient has no cancellation.
+    """
+    x = _TWO_PI * rho
+    out = np.empty_like(rho)
+    small = x < 1e-3
+    big = ~small
+    out[big] = j1(x[big]) / rho[big]
+    xs2 = x[small] ** 2
+    out[small] = _TWO_PI * (0.5 - xs2 / 16.0 + xs2 * xs2 / 384.0)
+    return out
+
+
+def _shift_phase(kx: NDArray, ky: NDArray, centre_mm: tuple[float, float]) -> NDArray | float:
+    """``exp(-i 2 pi k . r0)``; the number 1.0 when the centre is the origin."""
+    cx, cy = centre_mm
+    if cx == 0.0 and cy == 0.0:
+        return 1.0
+    return np.exp(-1j * _TWO_PI * (kx * cx + ky * cy))
+
+
+def _rotate_k(kx: NDArray, ky: NDArray, angle_rad: float) -> tuple[NDArray, NDArray]:
+    """k in the shape's own axes: ``u = cos t kx + sin t ky``, ``v = -sin t kx + cos t ky``."""
+    if angle_rad == 0.0:
+        return kx, ky
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return c * kx + s * ky, -s * kx + c * ky
+
+
+def _to_local(
+    x: NDArray, y: NDArray, centre_mm: tuple[float, float], angle_rad: float
+) -> tuple[NDArray, NDArray]:
+    """Image coordinates in the shape's own axes (inverse rotation about the centre)."""
+    dx, dy = x - centre_mm[0], y - centre_mm[1]
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _dirichlet(t: NDArray[np.float64], count: int) -> NDArray[np.float64]:
+    """``sum_{m=0}^{M-1} cos(2 pi t (m - (M-1)/2))``, real and smooth, via Chebyshev.
+
+    The offsets are symmetric about 0, so the sum of exponentials is real. With
+    ``c = cos(pi t)`` the terms are ``T_n(c)`` (odd ``n`` for even ``M``, even
+    ``n`` for odd ``M``), summed with the stable recurrence
+    ``T_{n+1} = 2 c T_n - T_{n-1}``: one cosine per call.
+    """
+    c = np.cos(math.pi * t)
+    t_prev, t_cur = np.ones_like(c), c  # T_0, T_1
+    total = np.zeros_like(c) if count % 2 == 0 else np.ones_like(c)
+    top = count - 1  # highest Chebyshev order used
+    for order in range(1, top + 1):
+        if order % 2 == top % 2:
+            total += 2.0 * t_cur
+        t_prev, t_cur = t_cur, 2.0 * c * t_cur - t_prev
+    return total
+
+
+class _KCache:
+    """Flattened k-space points with ``|k|`` and per-radius disk envelopes, for one call."""
+
+    def __init__(self, kx: NDArray[np.float64], ky: NDArray[np.float64]) -> None:
+        self.kx = kx
+        self.ky = ky
+        self.kr = np.hypot(kx, ky)
+        self._disk: dict[float, NDArray[np.float64]] = {}
+
+    def disk(self, radius_mm: float) -> NDArray[np.float64]:
+        """Unit-intensity transform of a centred disk, ``R^2 J1(2 pi R k)/(R k)``."""
+        env = self._disk.get(radius_mm)
+        if env is None:
+            env = radius_mm * radius_mm * _jinc_envelope(radius_mm * self.kr)
+            self._disk[radius_mm] = env
+        return env
+
+
+def _flatten_k(kx: ArrayLike, ky: ArrayLike) -> tuple[NDArray, NDArray, tuple[int, ...]]:
+    kx_arr, ky_arr = np.broadcast_arrays(
+        np.asarray(kx, dtype=np.float64), np.asarray(ky, dtype=np.float64)
+    )
+    return kx_arr.ravel(), ky_arr.ravel(), kx_arr.shape
+
+
+# --------------------------------------------------------------------------------------
+# Shapes
+# --------------------------------------------------------------------------------------
+
+
+class _ShapeBase:
+    """Shared public wrapper: any array shape in, complex128 of that shape out."""
+
+    intensity: float
+
+    def kspace(self, kx: ArrayLike, ky: ArrayLike) -> NDArray[np.complex128]:
+        """Exact 2D Fourier transform times the intensity.
+
+        Parameters
+        ----------
+        kx, ky : array_like
+            Spatial frequencies in cycles/mm; broadcast against each other.
+
+        Returns
+        -------
+        ndarray of complex128, the broadcast shape
+        """
+        fx, fy, shape = _flatten_k(kx, ky)
+        return np.asarray(self._kspace(_KCache(fx, fy)), dtype=np.complex128).reshape(shape)
+
+    def _kspace(self, k: _KCache) -> NDArray:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+@dataclass(frozen=True, kw_only=True)
+class Disk(_ShapeBase):
+    """A disk of radius ``radius_mm`` centred at ``centre_mm``."""
+
+    radius_mm: float
+    intensity: float
+    centre_mm: tuple[float, float] = (0.0, 0.0)
+    label: str = ""
+
+    @property
+    def area(self) -> float:
+        """Area in mm^2."""
+        return math.pi * self.radius_mm**2
+
+    @property
+    def bbox_mm(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)``."""
+        (cx, cy), r = self.centre_mm, self.radius_mm
+        return cx - r, cx + r, cy - r, cy + r
+
+    def contains(self, x_mm: NDArray, y_mm: NDArray) -> NDArray[np.bool_]:
+        """True where ``(x, y)`` lies inside."""
+        return (x_mm - self.centre_mm[0]) ** 2 + (y_mm - self.centre_mm[1]) ** 2 <= (
+            self.radius_mm**2
+        )
+
+    def _kspace(self, k: _KCache) -> NDArray:
+        return self.intensity * k.disk(self.radius_mm) * _shift_phase(k.kx, k.ky, self.centre_mm)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ellipse(_ShapeBase):
+    """An ellipse with semi-axes ``(a, b)``; ``a`` points along ``angle_deg`` from +x."""
+
+    semi_axes_mm: tuple[float, float]
+    intensity: float
+    centre_mm: tuple[float, float] = (0.0, 0.0)
+    angle_deg: float = 0.0
+    label: str = ""
+
+    @property
+    def area(self) -> float:
+        """Area in mm^2."""
+        return math.pi * self.semi_axes_mm[0] * self.semi_axes_mm[1]
+
+    @property
+    def bbox_mm(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the rotated ellipse."""
+        a, b = self.semi_axes_mm
+        t = math.radians(self.angle_deg)
+        hx = math.hypot(a * math.cos(t), b * math.sin(t))
+        hy = math.hypot(a * math.sin(t), b * math.cos(t))
+        cx, cy = self.centre_mm
+        return cx - hx, cx + hx, cy - hy, cy + hy
+
+    def contains(self, x_mm: NDArray, y_mm: NDArray) -> NDArray[np.bool_]:
+        """True where ``(x, y)`` lies inside."""
+        u, v = _to_local(x_mm, y_mm, self.centre_mm, math.radians(self.angle_deg))
+        a, b = self.semi_axes_mm
+        return (u / a) ** 2 + (v / b) ** 2 <= 1.0
+
+    def _kspace(self, k: _KCache) -> NDArray:
+        a, b = self.semi_axes_mm
+        if a == b:
+            env = k.disk(a)
+        else:
+            u, v = _rotate_k(k.kx, k.ky, math.radians(self.angle_deg))
+            env = a * b * _jinc_envelope(np.sqrt((a * u) ** 2 + (b * v) ** 2))
+        return self.intensity * env * _shift_phase(k.kx, k.ky, self.centre_mm)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Rectangle(_ShapeBase):
+    """A ``w x h`` rectangle; its width runs along ``angle_deg`` from +x."""
+
+    size_mm: tuple[float, float]
+    intensity: float
+    centre_mm: tuple[float, float] = (0.0, 0.0)
+    angle_deg: float = 0.0
+    label: str = ""
+
+    @property
+    def area(self) -> float:
+        """Area in mm^2."""
+        return self.size_mm[0] * self.size_mm[1]
+
+    @property
+    def vertices_mm(self) -> NDArray[np.float64]:
+        """The four corners, counter-clockwise, shape (4, 2)."""
+        w, h = self.size_mm
+        t = math.radians(self.angle_deg)
+        c, s = math.cos(t), math.sin(t)
+        local = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2.0
+        rot = np.array([[c, -s], [s, c]])
+        return local @ rot.T + np.asarray(self.centre_mm)
+
+    @property
+    def bbox_mm(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)``."""
+        v = self.vertices_mm
+        return v[:, 0].min(), v[:, 0].max(), v[:, 1].min(), v[:, 1].max()
+
+    def contains(self, x_mm: NDArray, y_mm: NDArray) -> NDArray[np.bool_]:
+        """True where ``(x, y)`` lies inside."""
+        u, v = _to_local(x_mm, y_mm, self.centre_mm, math.radians(self.angle_deg))
+        return (np.abs(u) <= self.size_mm[0] / 2) & (np.abs(v) <= self.size_mm[1] / 2)
+
+    def _kspace(self, k: _KCache) -> NDArray:
+        w, h = self.size_mm
+        u, v = _rotate_k(k.kx, k.ky, math.radians(self.angle_deg))
+        env = w * h * np.sinc(w * u) * np.sinc(h * v)
+        return self.intensity * env * _shift_phase(k.kx, k.ky, self.centre_mm)
+
+
+def _signed_area(vertices: NDArray[np.float64]) -> float:
+    x, y = vertices[:, 0], vertices[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Polygon(_ShapeBase):
+    """A simple polygon (convex or concave); vertices are stored counter-clockwise.
+
+    Clockwise input is reordered on construction; the closing edge is implied.
+    """
+
+    vertices_mm: tuple[tuple[float, float], ...]
+    intensity: float
+    label: str = ""
+    #: Switch to the Taylor series where ``|q| * max vertex distance`` is below this.
+    taylor_threshold: float = field(default=0.1, repr=False)
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices_mm, dtype=np.float64).reshape(-1, 2)
+        if len(v) >= 2 and np.array_equal(v[0], v[-1]):
+            v = v[:-1]
+        if _signed_area(v) < 0:
+            v = v[::-1]
+        object.__setattr__(self, "vertices_mm", tuple((float(a), float(b)) for a, b in v))
+
+    @property
+    def _v(self) -> NDArray[np.float64]:
+        return np.asarray(self.vertices_mm, dtype=np.float64)
+
+    @property
+    def area(self) -> float:
+        """Area in mm^2."""
+        return _signed_area(self._v)
+
+    @property
+    def bbox_mm(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)``."""
+        v = self._v
+        return v[:, 0].min(), v[:, 0].max(), v[:, 1].min(), v[:, 1].max()
+
+    def contains(self, x_mm: NDArray, y_mm: NDArray) -> NDArray[np.bool_]:
+        """True where ``(x, y)`` lies inside (matplotlib's point-in-polygon test)."""
+        pts = np.column_stack([np.ravel(x_mm), np.ravel(y_mm)])
+        from matplotlib.path import Path as MplPath  # only to render: validating plots nothing
+
+        inside = MplPath(self._v).contains_points(pts)
+        return inside.reshape(np.shape(x_mm))
+
+    def _kspace(self, k: _KCache) -> NDArray:
+        v = self._v
+        origin = v.mean(axis=0)
+        rel = v - origin  # the formula is best conditioned about an inner point
+        nxt = np.roll(rel, -1, axis=0)
+        half_edge = (nxt - rel) / 2.0  # E_j
+        mid = (nxt + rel) / 2.0  # R_j
+        radius = float(np.max(np.hypot(rel[:, 0], rel[:, 1])))
+
+        qx, qy = _TWO_PI * k.kx, _TWO_PI * k.ky
+        q2 = qx * qx + qy * qy
+        near = np.sqrt(q2) * radius < self.taylor_threshold
+        far = ~near
+        out = np.empty(qx.shape, dtype=np.complex128)
+
+        qxf, qyf = qx[far], qy[far]
+        ex, ey = half_edge[:, :1], half_edge[:, 1:]  # one row per edge
+        rx, ry = mid[:, :1], mid[:, 1:]
+        cross = qxf * ey - qyf * ex
+        sinc = np.sinc((qxf * ex + qyf * ey) / math.pi)
+        acc = (cross * sinc * np.exp(-1j * (qxf * rx + qyf * ry))).sum(axis=0)
+        out[far] = 2j * acc / q2[far]
+        if np.any(near):
+            out[near] = _polygon_taylor(rel, qx[near], qy[near])
+        phase = _shift_phase(k.kx, k.ky, (float(origin[0]), float(origin[1])))
+        return self.intensity * out * phase
+
+
+def _polygon_taylor(
+    rel: NDArray[np.float64], qx: NDArray[np.float64], qy: NDArray[np.float64], order: int = 12
+) -> NDArray[np.complex128]:
+    """Taylor series of a polygon's transform about ``q = 0`` (vertices about the origin).
+
+    The polygon is a fan of signed triangles ``(0, a_j, a_{j+1})``; for a triangle
+    ``T`` with vertices ``0, a, b`` and ``alpha = q.a``, ``beta = q.b``::
+
+        int_T (q.r)^n dA = 2 |T| n! / (n+2)! h_n(alpha, beta),
+        h_n(alpha, beta) = sum_{j=0..n} alpha^j beta^(n-j),
+
+    so ``F = sum_T 2 |T| sum_n (-i)^n h_n / (n+2)!``, with ``h_n`` by the
+    recurrence ``h_n = alpha h_(n-1) + beta^n``. Used for ``|q| L < 0.1``
+    (``L`` the largest vertex distance), where order 12 leaves < 1e-22.
+    """
+    nxt = np.roll(rel, -1, axis=0)
+    tri_area = 0.5 * (rel[:, 0] * nxt[:, 1] - rel[:, 1] * nxt[:, 0])
+    keep = tri_area != 0.0
+    a, b, tri_area = rel[keep], nxt[keep], tri_area[keep]
+    alpha = np.outer(a[:, 0], qx) + np.outer(a[:, 1], qy)  # (triangles, points)
+    beta = np.outer(b[:, 0], qx) + np.outer(b[:, 1], qy)
+    series = np.zeros(alpha.shape, dtype=np.complex128)
+    h_n = np.ones_like(alpha)  # h_0
+    beta_n = np.ones_like(beta)
+    for n in range(order + 1):
+        if n:  # h_n = alpha h_(n-1) + beta^n
+            beta_n = beta_n * beta
+            h_n = alpha * h_n + beta_n
+        series += (-1j) ** n * h_n / math.factorial(n + 2)
+    return ((2.0 * tri_area)[:, None] * series).sum(axis=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DiskArray(_ShapeBase):
+    """An ``n_x x n_y`` lattice of equal disks (a hole array), centre-to-centre ``pitch_mm``.
+
+    The lattice is centred on ``centre_mm``; its x rows run along ``angle_deg``.
+    """
+
+    radius_mm: float
+    pitch_mm: float
+    n_x: int
+    n_y: int
+    intensity: float
+    centre_mm: tuple[float, float] = (0.0, 0.0)
+    angle_deg: float = 0.0
+    label: str = ""
+
+    @property
+    def centres_mm(self) -> NDArray[np.float64]:
+        """Disk centres, shape (n_x * n_y, 2), rows of constant lattice y first."""
+        sx = (np.arange(self.n_x) - (self.n_x - 1) / 2) * self.pitch_mm
+        sy = (np.arange(self.n_y) - (self.n_y - 1) / 2) * self.pitch_mm
+        gx, gy = np.meshgrid(sx, sy, indexing="xy")
+        t = math.radians(self.angle_deg)
+        c, s = math.cos(t), math.sin(t)
+        x = c * gx - s * gy + self.centre_mm[0]
+        y = s * gx + c * gy + self.centre_mm[1]
+        return np.column_stack([x.ravel(), y.ravel()])
+
+    def disks(self) -> list[Disk]:
+        """The lattice as individual :class:`Disk` shapes."""
+        return [
+            Disk(radius_mm=self.radius_mm, intensity=self.intensity, centre_mm=(float(x), float(y)))
+            for x, y in self.centres_mm
+        ]
+
+    @property
+    def area(self) -> float:
+        """Total area of the disks in mm^2."""
+        return self.n_x * self.n_y * math.pi * self.radius_mm**2
+
+    @property
+    def bbox_mm(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)``."""
+        c, r = self.centres_mm, self.radius_mm
+        return c[:, 0].min() - r, c[:, 0].max() + r, c[:, 1].min() - r, c[:, 1].max() + r
+
+    def contains(self, x_mm: NDArray, y_mm: NDArray) -> NDArray[np.bool_]:
+        """True where ``(x, y)`` lies inside one of the disks."""
+        inside = np.zeros(np.shape(x_mm), dtype=bool)
+        for disk in self.disks():
+            inside |= disk.contains(x_mm, y_mm)
+        return inside
+
+    def _kspace(self, k: _KCache) -> NDArray:
+        u, v = _rotate_k(k.kx, k.ky, math.radians(self.angle_deg))
+        lattice = _dirichlet(self.pitch_mm * u, self.n_x) * _dirichlet(self.pitch_mm * v, self.n_y)
+        phase = _shift_phase(k.kx, k.ky, self.centre_mm)
+        return self.intensity * k.disk(self.radius_mm) * lattice * phase
+
+
+Shape = Disk | Ellipse | Rectangle | Polygon | DiskArray
+
+
+def kspace_sum(shapes: tuple[Shape, ...], kx: ArrayLike, ky: ArrayLike) -> NDArray[np.complex128]:
+    """Exact ``sum_s F_s(k)`` of several shapes, sharing ``|k|`` and the disk envelopes.
+
+    Parameters
+    ----------
+    shapes : tuple of Shape
+    kx, ky : array_like
+        Spatial frequencies in cycles/mm, any (broadcastable) shape.
+
+    Returns
+    -------
+    ndarray of complex128, the broadcast shape of ``kx`` and ``ky``
+    """
+    fx, fy, shape = _flatten_k(kx, ky)
+    cache = _KCache(fx, fy)
+    total = np.zeros(fx.shape, dtype=np.complex128)
+    for shape_ in shapes:
+        total += shape_._kspace(cache)
+    return total.reshape(shape)
+
+
+# --------------------------------------------------------------------------------------
+# Phantom-file entries
+# --------------------------------------------------------------------------------------
+
+FiniteMm = FiniteFloat
+PositiveMm = PositiveFloat
+
+
+def _ordered_box(box: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    xmin, xmax, ymin, ymax = box
+    if not (xmin < xmax and ymin < ymax):
+        raise ValueError(
+            "must be [xmin_mm, xmax_mm, ymin_mm, ymax_mm] with xmin < xmax, ymin < ymax"
+        )
+    return box
+
+
+#: A named region of a phantom file: ``[xmin_mm, xmax_mm, ymin_mm, ymax_mm]``, ordered.
+Box = Annotated[tuple[FiniteMm, FiniteMm, FiniteMm, FiniteMm], AfterValidator(_ordered_box)]
+Point2 = tuple[FiniteMm, FiniteMm]
+
+
+class ShapeEntryBase(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    intensity: FiniteMm
+    label: str = ""
+
+
+class DiskEntry(ShapeEntryBase):
+    type: Literal["disk"]
+    centre_mm: Point2 = (0.0, 0.0)
+    radius_mm: PositiveMm
+
+    def to_shape(self) -> Disk:
+        return Disk(**self.model_dump(exclude={"type"}))
+
+
+class EllipseEntry(ShapeEntryBase):
+    type: Literal["ellipse"]
+    centre_mm: Point2 = (0.0, 0.0)
+    semi_axes_mm: tuple[PositiveMm, PositiveMm]
+    angle_deg: FiniteMm = 0.0
+
+    def to_shape(self) -> Ellipse:
+        return Ellipse(**self.model_dump(exclude={"type"}))
+
+
+class RectangleEntry(ShapeEntryBase):
+    type: Literal["rectangle"]
+    centre_mm: Point2 = (0.0, 0.0)
+    size_mm: tuple[PositiveMm, PositiveMm]
+    angle_deg: FiniteMm = 0.0
+
+    def to_shape(self) -> Rectangle:
+        return Rectangle(**self.model_dump(exclude={"type"}))
+
+
+def _segments_cross(p1: NDArray, p2: NDArray, p3: NDArray, p4: NDArray) -> bool:
+    """Whether closed segments p1p2 and p3p4 intersect (orientation test)."""
+
+    def orient(a: NDArray, b: NDArray, c: NDArray) -> float:
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    def on_seg(a: NDArray, b: NDArray, c: NDArray) -> bool:
+        return min(a[0], b[0]) <= c[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= c[1] <= max(
+            a[1], b[1]
+        )
+
+    d1, d2 = orient(p3, p4, p1), orient(p3, p4, p2)
+    d3, d4 = orient(p1, p2, p3), orient(p1, p2, p4)
+    if ((d1 > 0 > d2) or (d1 < 0 < d2)) and ((d3 > 0 > d4) or (d3 < 0 < d4)):
+        return True
+    return (
+        (d1 == 0 and on_seg(p3, p4, p1))
+        or (d2 == 0 and on_seg(p3, p4, p2))
+        or (d3 == 0 and on_seg(p1, p2, p3))
+        or (d4 == 0 and on_seg(p1, p2, p4))
+    )
+
+
+class PolygonEntry(ShapeEntryBase):
+    type: Literal["polygon"]
+    vertices_mm: list[Point2] = Field(min_length=3)
+
+    @model_validator(mode="after")
+    def _simple(self) -> PolygonEntry:
+        v = np.asarray(self.vertices_mm, dtype=np.float64)
+        if abs(_signed_area(v)) < 1e-12:
+            raise ValueError("the polygon has zero area; give at least 3 non-collinear vertices")
+        n = len(v)
+        for i in range(n):
+            for j in range(i + 1, n):
+                if j == i + 1 or (i == 0 and j == n - 1):
+                    continue  # adjacent edges share a vertex
+                if _segments_cross(v[i], v[(i + 1) % n], v[j], v[(j + 1) % n]):
+                    raise ValueError(
+                        f"edges {i} and {j} cross; a polygon must be simple (not self-intersecting)"
+                    )
+        return self
+
+    def to_shape(self) -> Polygon:
+        return Polygon(
+            vertices_mm=tuple(self.vertices_mm), intensity=self.intensity, label=self.label
+        )
+
+
+class DiskArrayEntry(ShapeEntryBase):
+    type: Literal["disk_array"]
+    centre_mm: Point2 = (0.0, 0.0)
+    radius_mm: PositiveMm
+    pitch_mm: PositiveMm
+    n_x: Annotated[Int, Field(ge=1, le=10000)]
+    n_y: Annotated[Int, Field(ge=1, le=10000)]
+    angle_deg: FiniteMm = 0.0
+
+    @model_validator(mode="after")
+    def _no_overlap(self) -> DiskArrayEntry:
+        if self.pitch_mm < 2 * self.radius_mm and max(self.n_x, self.n_y) > 1:
+            raise ValueError(
+                f"pitch_mm {self.pitch_mm} < 2 * radius_mm: the disks would overlap; "
+                "allowed: pitch_mm >= 2 * radius_mm"
+            )
+        return self
+
+    def to_shape(self) -> DiskArray:
+        return DiskArray(**self.model_dump(exclude={"type"}))
+
+
+ShapeEntry = Annotated[
+    DiskEntry | EllipseEntry | RectangleEntry | PolygonEntry | DiskArrayEntry,
+    Field(discriminator="type"),
+]
+ENTRY_BY_TYPE: dict[str, type[ShapeEntryBase]] = {
+    "disk": DiskEntry,
+    "ellipse": EllipseEntry,
+    "rectangle": RectangleEntry,
+    "polygon": PolygonEntry,
+    "disk_array": DiskArrayEntry,
+}

@@ -1,0 +1,214 @@
+"""NUFFT reconstruction: one operator for the gold standard and every estimator.
+
+:class:`NufftOperator` is the discrete model of the continuous Fourier
+transform on the :mod:`mrisim.geometry.grid` convention::
+
+    (A x)_p = D^2 sum_r x(r) exp(-i 2 pi k_p . r)        (finufft type 2)
+    (A^H y)(r) = D^2 sum_p y_p exp(+i 2 pi k_p . r)      (finufft type 1)
+
+with ``D`` the pixel size, so ``A`` applied to a rendered image approximates
+the phantom's analytic k-space (for band-limited content) and ``A^H`` is its
+exact adjoint. finufft takes ``omega = 2 pi k D``; the image is mapped to its
+mode array ``f[x_mode, y_mode]`` explicitly (:func:`mrisim.geometry.grid.image_to_modes`).
+Both plans are made and given their points once and executed many times.
+
+:class:`Reconstructor` turns k-space data into an image:
+
+- ``adjoint``: ``x = A^H (w . y) / D^2 = sum_p w_p y_p exp(i 2 pi k_p . r)``, the
+  density-compensated adjoint. The weights are area elements in (cycles/mm)^2
+  (:func:`mrisim.scanner.trajectory.density_compensation`), so this is a quadrature of
+  the inverse Fourier integral: water reconstructs to intensity 1.
+- ``cg``: conjugate gradients on the normal equations
+  ``(A^H W A / D^2) x = A^H W y / D^2`` (``W = diag(w)`` by default, or the
+  identity with ``cg_weighted=False``), started from the adjoint image. With
+  the weights the normal operator is close to the projector onto the sampled
+  disk of k-space, so CG converges in a handful of iterations and only
+  corrects the quadrature errors of the adjoint; started in the range of
+  ``A^H`` it never adds energy outside the sampled disk. scipy's
+  :func:`scipy.sparse.linalg.cg` is used on a :class:`LinearOperator` (a tested
+  implementation; the iteration count is recorded by its callback).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import finufft
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.linalg import LinearOperator, cg
+
+from mrisim.geometry.grid import check_matrix_size, image_to_modes, modes_to_image, pixel_size_mm
+from mrisim.scanner.trajectory import density_compensation
+
+__all__ = ["NufftOperator", "Reconstructor"]
+
+
+class NufftOperator:
+    """The forward model ``A`` (image to k-space) and its adjoint, with plans reused.
+
+    Parameters
+    ----------
+    kx, ky : array_like
+        Sample coordinates in cycles/mm, any (equal) shape; ``|k| D`` should be
+        below 1/2 in each axis (finufft accepts up to 3/2, periodically).
+    n : int, keyword-only
+        Matrix size (even).
+    fov_mm : float, keyword-only
+        Field of view (mm).
+    eps : float, keyword-only
+        finufft's requested relative precision.
+    """
+
+    def __init__(
+        self, kx: ArrayLike, ky: ArrayLike, *, n: int, fov_mm: float, eps: float = 1e-9
+    ) -> None:
+        kx_arr = np.asarray(kx, dtype=np.float64)
+        ky_arr = np.asarray(ky, dtype=np.float64)
+        if kx_arr.shape != ky_arr.shape:
+            raise ValueError(f"kx and ky shapes differ: {kx_arr.shape} vs {ky_arr.shape}")
+        self.n = check_matrix_size(n)
+        self.fov_mm = float(fov_mm)
+        self.pixel_mm = pixel_size_mm(n, fov_mm)
+        self.k_shape = kx_arr.shape
+        self.eps = float(eps)
+        scale = 2.0 * np.pi * self.pixel_mm
+        # finufft keeps references to the point arrays: hold them for the plans' lifetime
+        self._x = np.ascontiguousarray((scale * kx_arr).ravel())
+        self._y = np.ascontiguousarray((scale * ky_arr).ravel())
+        shape = (self.n, self.n)
+        # One thread: finufft's multi-threaded spreading adds in a varying order, so two
+        # runs of the same scenario would differ in the last bits.
+        opts = {"n_trans": 1, "eps": eps, "dtype": "complex128", "nthreads": 1}
+        self._type2 = finufft.Plan(2, shape, isign=-1, **opts)
+        self._type2.setpts(self._x, self._y)
+        self._type1 = finufft.Plan(1, shape, isign=+1, **opts)
+        self._type1.setpts(self._x, self._y)
+        self._area = self.pixel_mm**2
+
+    @property
+    def n_samples(self) -> int:
+        """Number of k-space samples."""
+        return self._x.size
+
+    def forward(self, img: ArrayLike) -> NDArray[np.complex128]:
+        """``A x``: image ``img[y, x]`` (n, n) to k-space of shape ``kx.shape``."""
+        arr = np.asarray(img)
+        if arr.shape != (self.n, self.n):
+            raise ValueError(f"image shape {arr.shape} != ({self.n}, {self.n})")
+        modes = image_to_modes(arr.astype(np.complex128, copy=False))
+        out = self._type2.execute(modes)
+        return (self._area * out).reshape(self.k_shape)
+
+    def adjoint(self, kdata: ArrayLike) -> NDArray[np.complex128]:
+        """``A^H y``: k-space of ``kx.shape`` (or its size) to an image ``img[y, x]``."""
+        arr = np.asarray(kdata, dtype=np.complex128)
+        if arr.size != self.n_samples:
+            raise ValueError(f"k-space data has {arr.size} samples, expected {self.n_samples}")
+        modes = self._type1.execute(np.ascontiguousarray(arr.ravel()))
+        return self._area * modes_to_image(modes)
+
+
+class Reconstructor:
+    """k-space data to a complex image, the same way for every estimator.
+
+    Parameters
+    ----------
+    kx, ky : array_like, shape (n_spokes, n_readout)
+        Nominal sample coordinates (cycles/mm).
+    n : int, keyword-only
+        Matrix size (even).
+    fov_mm : float, keyword-only
+        Field of view (mm).
+    method : {"adjoint", "cg"}, keyword-only
+        Density-compensated adjoint, or conjugate gradients on the normal equations.
+    density : {"ramp", "pipe_menon"}, keyword-only
+        Density compensation (:func:`mrisim.scanner.trajectory.density_compensation`).
+    cg_iterations : int, keyword-only
+        Maximum CG iterations.
+    cg_tol : float, keyword-only
+        CG stopping tolerance on the relative residual of the normal equations.
+    cg_weighted : bool, keyword-only
+        Weight the normal equations with the density weights (default) or not.
+    density_iterations : int, keyword-only
+        Pipe-Menon iterations.
+    eps : float, keyword-only
+        finufft precision.
+    weights : array_like, keyword-only, optional
+        Density weights of the samples (same size as ``kx``), used instead of
+        computing them with ``density`` (the moved spokes of a retrospective
+        correction, :mod:`mrisim.recon.spoke_correction`).
+    """
+
+    def __init__(
+        self,
+        kx: ArrayLike,
+        ky: ArrayLike,
+        *,
+        n: int,
+        fov_mm: float,
+        method: Literal["adjoint", "cg"] = "adjoint",
+        density: Literal["ramp", "pipe_menon"] = "ramp",
+        cg_iterations: int = 10,
+        cg_tol: float = 1e-6,
+        cg_weighted: bool = True,
+        density_iterations: int = 10,
+        eps: float = 1e-9,
+        weights: ArrayLike | None = None,
+    ) -> None:
+        if method not in ("adjoint", "cg"):
+            raise ValueError(f"recon method must be 'adjoint' or 'cg', got {method!r}")
+        if int(cg_iterations) < 1:
+            raise ValueError(f"cg_iterations must be >= 1, got {cg_iterations!r}")
+        self.method = method
+        self.cg_iterations = int(cg_iterations)
+        self.cg_tol = float(cg_tol)
+        self.cg_weighted = bool(cg_weighted)
+        self.operator = NufftOperator(kx, ky, n=n, fov_mm=fov_mm, eps=eps)
+        if weights is None:
+            weights = density_compensation(
+                kx, ky, method=density, n=n, fov_mm=fov_mm, iterations=density_iterations
+            )
+        self.weights = np.asarray(weights, dtype=np.float64).ravel()
+        if self.weights.size != self.operator.n_samples:
+            raise ValueError(
+                f"{self.weights.size} density weights for {self.operator.n_samples} samples"
+            )
+        self._inv_area = 1.0 / self.operator.pixel_mm**2
+        #: CG iterations used by the last :meth:`reconstruct` (0 for ``adjoint``).
+        self.last_iterations = 0
+
+    def adjoint_image(self, kdata: ArrayLike) -> NDArray[np.complex128]:
+        """``A^H (w . y) / D^2``: the density-compensated adjoint reconstruction."""
+        y = np.asarray(kdata, dtype=np.complex128).ravel()
+        return self._inv_area * self.operator.adjoint(self.weights * y)
+
+    def reconstruct(self, kdata: ArrayLike) -> NDArray[np.complex128]:
+        """Reconstruct ``img[y, x]`` (n, n), complex, in the phantom's intensity units."""
+        x0 = self.adjoint_image(kdata)
+        self.last_iterations = 0
+        if self.method == "adjoint":
+            return x0
+        return self._cg(np.asarray(kdata, dtype=np.complex128).ravel(), x0)
+
+    def _cg(self, y: NDArray[np.complex128], x0: NDArray[np.complex128]) -> NDArray:
+        op = self.operator
+        n = op.n
+        w = self.weights if self.cg_weighted else np.ones_like(self.weights)
+        b = (self._inv_area * op.adjoint(w * y)).ravel()
+
+        def normal(v: NDArray) -> NDArray:
+            img = np.reshape(v, (n, n))
+            return (self._inv_area * op.adjoint(w * op.forward(img).ravel())).ravel()
+
+        lin = LinearOperator((n * n, n * n), matvec=normal, dtype=np.complex128)
+        count = [0]
+
+        def _count(_xk: NDArray) -> None:
+            count[0] += 1
+
+        sol, _info = cg(
+            lin, b, x0=x0.ravel(), rtol=self.cg_tol, maxiter=self.cg_iterations, callback=_count
+        )
+        self.last_iterations = count[0]
+        return sol.reshape(n, n)

@@ -1,0 +1,189 @@
+"""``results/README.md``: the report of a regeneration, written from the files produced.
+
+The paper's numbers stand beside mrisim's; hand-written discussions
+(``results/paper_figN_discussion.md``) are merged in under their experiment.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from mrisim.errors import MrisimInputError
+from mrisim.output import check_writable_file
+from mrisim.run.metrics import EstimatorMetrics, metrics_table
+
+__all__ = ["write_results_readme", "check_report_writable", "PAPER_NRMSE"]
+
+#: The first line of a results/README.md that mrisim wrote (it replaces only such a file).
+GENERATED_MARK = (
+    "<!-- written by `mrisim figures`: edit scenarios/ and the *_discussion.md files -->"
+)
+
+#: NRMSE reported by Erem et al. for their simulated Experiment 2.
+PAPER_NRMSE = {"hankel": 0.08, "static": 0.10, "ukf": 0.13}
+
+
+def _metrics_table(metrics: dict) -> list[str]:
+    records = {k: EstimatorMetrics.from_json(v) for k, v in metrics["estimators"].items()}
+    return metrics_table(records, markdown=True).splitlines()
+
+
+def _seed_section(summary: dict) -> list[str]:
+    lines = [
+        f"Over {summary['n_seeds']} noise seeds (the motion is fixed; the seed changes the "
+        "tracker noise), NRMSE mean and 95% interval, with the paper's figure:",
+        "",
+        "| estimator | mrisim mean | 95% interval | paper |",
+        "|---|---|---|---|",
+    ]
+    for name, s in summary["estimators"].items():
+        paper = PAPER_NRMSE.get(name)
+        lines.append(
+            f"| {name} | {s['mean']:.4f} | [{s['ci_low']:.4f}, {s['ci_high']:.4f}] "
+            f"| {paper if paper is not None else '–'} |"
+        )
+    means = {n: s["mean"] for n, s in summary["estimators"].items()}
+    ours = " < ".join(sorted(means, key=means.get))
+    paper = " < ".join(sorted(PAPER_NRMSE, key=PAPER_NRMSE.get))
+    lines += ["", f"Ordering by mean NRMSE: mrisim {ours}; the paper {paper}."]
+    lines += [
+        "",
+        "Paired differences over seeds (paired t-test, Holm-adjusted over the pairs; "
+        "Wilcoxon signed-rank as a check):",
+        "",
+        "| pair | mean difference | 95% interval | p (t) | p (Holm) | p (Wilcoxon) | significant |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for pair, c in summary["paired"].items():
+        lines.append(
+            f"| {pair} | {c['diff_mean']:+.4f} | [{c['diff_ci_low']:+.4f}, "
+            f"{c['diff_ci_high']:+.4f}] | {c['p_ttest']:.2g} | {c['p_holm']:.2g} "
+            f"| {c['p_wilcoxon']:.2g} | {'yes' if c['significant'] else 'no'} |"
+        )
+    return lines
+
+
+def check_report_writable(results_dir: Path) -> None:
+    """Refuse (one line) to replace a ``README.md`` that ``mrisim figures`` did not write."""
+    readme = results_dir / "README.md"
+    if readme.is_symlink() or (readme.exists() and not readme.is_file()):
+        raise MrisimInputError(f"{readme}: not a regular file; mrisim will not replace it")
+    if readme.exists():
+        first = readme.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
+        if first != GENERATED_MARK:
+            raise MrisimInputError(
+                f"{readme}: mrisim did not write this file (its first line is not mrisim's "
+                "mark); move it away"
+            )
+    check_writable_file(readme, where="mrisim figures")
+
+
+def _discussion_of(results_dir: Path, folder: str) -> Path | None:
+    """The hand-written discussion of a run folder: ``NAME_discussion.md``, or one that names it.
+
+    A discussion may cover several runs (``through_plane_discussion.md``
+    discusses ``paper_fig2_slice`` too): any ``*_discussion.md`` other than
+    the paper's whose text mentions ``results/NAME`` or ``` `NAME` ``` counts.
+    """
+    own = results_dir / f"{folder}_discussion.md"
+    if own.exists():
+        return own
+    for path in sorted(results_dir.glob("*_discussion.md")):
+        if path.stem.startswith("paper_fig"):
+            continue
+        text = path.read_text()
+        if f"results/{folder}/" in text or f"`{folder}`" in text:
+            return path
+    return None
+
+
+def write_results_readme(
+    results_dir: Path,
+    timings: dict[str, float],
+    throughput: dict[str, float],
+    seed_summaries: dict[str, Path] | None = None,
+) -> None:
+    """Write ``results/README.md`` from the files under ``results_dir``.
+
+    ``seed_summaries`` maps a scenario's name to the summary of its sweep over seeds.
+    """
+    seed_summaries = seed_summaries or {}
+    lines = [
+        GENERATED_MARK,
+        "# Results",
+        "",
+        "Everything here is regenerated from `scenarios/` by `mrisim figures` "
+        "(`results.h5` files are written too but not committed).",
+        "",
+    ]
+    fig2 = results_dir / "paper_fig2"
+    if (fig2 / "metrics.json").exists():
+        metrics = json.loads((fig2 / "metrics.json").read_text())
+        lines += [
+            "## Experiment 2: simulated prospective correction (the paper's Fig. 2)",
+            "",
+            "`scenarios/paper_fig2.yaml` (its header explains the trajectory). "
+            "![comparison](paper_fig2/comparison.png)",
+            "",
+            "![poses](paper_fig2/poses.png)",
+            "",
+            f"Seed {metrics['seed']}:",
+            "",
+            *_metrics_table(metrics),
+            "",
+        ]
+        summary_path = seed_summaries.get("paper_fig2")
+        if summary_path is not None and summary_path.exists():
+            lines += [*_seed_section(json.loads(summary_path.read_text())), ""]
+        lines += ["DISCUSSION_FIG2", ""]
+    fig1 = results_dir / "paper_fig1"
+    if (fig1 / "README_section.md").exists():
+        lines += [(fig1 / "README_section.md").read_text().strip(), "", "DISCUSSION_FIG1", ""]
+    for section in sorted(results_dir.glob("*/robustness_section.md")):
+        name = section.parent.name
+        lines += [section.read_text().strip(), "", f"DISCUSSION_{name.upper()}", ""]
+    for section in sorted(results_dir.glob("*/latency_section.md")):
+        lines += [section.read_text().strip(), ""]
+        discussion = results_dir / f"{section.parent.name}_discussion.md"
+        if discussion.exists():
+            lines += [f"Discussed in [`{discussion.name}`]({discussion.name}).", ""]
+    for path in sorted(results_dir.glob("*/metrics.json")):
+        if path.parent.name == "paper_fig2":
+            continue
+        metrics = json.loads(path.read_text())
+        lines += [
+            f"## Scenario `{metrics['scenario']}`",
+            "",
+            f"![comparison]({path.parent.name}/comparison.png)",
+            "",
+            *_metrics_table(metrics),
+            "",
+        ]
+        discussion = _discussion_of(results_dir, path.parent.name)
+        if discussion is not None:
+            lines += [f"Discussed in [`{discussion.name}`]({discussion.name}).", ""]
+    lines += ["## Regeneration time", "", "| stage | wall time (s) |", "|---|---|"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in timings.items()]
+    if throughput:
+        lines += [
+            "",
+            "Sweep throughput: "
+            + ", ".join(f"{k} {v:.3f} settings/s" for k, v in throughput.items())
+            + f" (local worker processes on a {os.cpu_count()}-core machine).",
+        ]
+    text = "\n".join(lines) + "\n"
+    # Hand-written discussions (results/paper_figN_discussion.md) go under their experiment.
+    for name in ("paper_fig2", "paper_fig1"):
+        discussion = results_dir / f"{name}_discussion.md"
+        body = discussion.read_text().strip() if discussion.exists() else ""
+        text = text.replace(f"DISCUSSION_{name.upper().removeprefix('PAPER_')}\n", body + "\n")
+    # ... and robustness studies' (results/NAME_discussion.md) under their section.
+    for section in sorted(results_dir.glob("*/robustness_section.md")):
+        name = section.parent.name
+        discussion = results_dir / f"{name}_discussion.md"
+        body = discussion.read_text().strip() if discussion.exists() else ""
+        text = text.replace(f"DISCUSSION_{name.upper()}\n", body + "\n")
+    check_report_writable(results_dir)
+    (results_dir / "README.md").write_text(text, encoding="utf-8")

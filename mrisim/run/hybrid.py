@@ -1,0 +1,341 @@
+"""Hybrid correction: the retrospective pass after a prospectively corrected scan.
+
+After the scan every tracker sample is known, past and future, so the pose at
+each spoke is re-estimated non-causally (the estimator's ``smooth``, or the
+generic default, :mod:`mrisim.estimators.smoothing`), and each spoke's
+residual motion (the re-estimate against the pose the FOV was updated with)
+is corrected in the reconstruction: in-plane rotation by moving the spoke's
+coordinates, in-plane shift by its phase, the density weights recomputed for
+the moved spokes (:mod:`mrisim.recon.spoke_correction`). Residual through-plane
+motion cannot be corrected this way and is reported.
+
+Optionally (``retrospective.reacquire``) the scan goes on after its last
+spoke: the spokes whose residual, estimated from the samples that have
+arrived by then, exceeds a threshold are recorded again (the worst first, at
+most ``max_spokes``, in their original order), one TR apart, with the same
+estimator still running prospectively; each new recording replaces the old
+one and gets fresh thermal noise. The pass then re-estimates every spoke from
+all samples, the reacquisition's included.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mrisim.estimators.contract import Estimator, check_pose
+from mrisim.estimators.feed import ARRIVAL_TOL_S
+from mrisim.estimators.smoothing import smooth_static_fits
+from mrisim.geometry.pose import RigidMotion
+from mrisim.recon.nufft import Reconstructor
+from mrisim.recon.spoke_correction import (
+    ResidualMotion,
+    move_spokes,
+    moved_density,
+    residual_motion,
+)
+from mrisim.run.metrics import HybridMetrics, nrmse, pose_errors, ssim, summary
+from mrisim.scanner.noise import ThermalNoise
+from mrisim.scanner.prospective import AcquisitionResult, ProspectiveScan
+from mrisim.scanner.receive import ReceiveChain
+from mrisim.scanner.spoke_physics import SpokePhysics
+from mrisim.scenario import ReacquireConfig, RetrospectiveConfig
+from mrisim.tracker.samples import TrackerSample, TrackerSetup
+
+__all__ = [
+    "RetrospectiveInputs",
+    "HybridResult",
+    "smooth_poses",
+    "select_reacquisitions",
+    "hybrid_pass",
+]
+
+
+@dataclass(frozen=True)
+class RetrospectiveInputs:
+    """What the pass shares between the estimators of a run."""
+
+    config: RetrospectiveConfig
+    physics: SpokePhysics
+    kx: NDArray[np.float64]
+    ky: NDArray[np.float64]
+    spoke_times_s: NDArray[np.float64]
+    tr_s: float
+    motion: RigidMotion
+    setup: TrackerSetup
+    samples: Sequence[TrackerSample]
+    reconstructor: Reconstructor
+    receive: ReceiveChain
+    density: str
+    n: int
+    fov_mm: float
+    gold_image: NDArray
+
+
+@dataclass(frozen=True)
+class HybridResult:
+    """One estimator's hybrid correction.
+
+    Attributes
+    ----------
+    image : ndarray, shape (n, n)
+        The hybrid reconstruction.
+    nrmse, ssim : float
+        Against the gold standard.
+    rotations, translations_mm : ndarray, (n_spokes, 3, 3) and (n_spokes, 3)
+        The retrospective pose of every spoke (at its final recording's time).
+    applied_rotations, applied_translations_mm : ndarray
+        The pose the FOV had at each spoke's final recording.
+    residual : ResidualMotion
+        Between the two, per spoke.
+    kx, ky : ndarray, shape (n_spokes, n_readout)
+        The moved coordinates the hybrid image was reconstructed from.
+    weights : ndarray, shape (n_spokes, n_readout)
+        Their density weights.
+    spoke_times_s : ndarray, shape (n_spokes,)
+        Time of each spoke's final recording.
+    reacquired : ndarray of int
+        Indices of the reacquired spokes (empty without reacquisition).
+    reacquisition : AcquisitionResult or None
+        The reacquired recordings (noise-free, in the order of ``reacquired``).
+    rot_err_deg, trans_err_mm : ndarray, shape (n_spokes,)
+        Retrospective pose against the truth.
+    added_scan_time_s : float
+        Scan time the reacquired spokes added (s).
+    smooth_ms, pass_ms : float
+        Wall time of the smoothing and of the whole pass (ms), the
+        reacquisition's recording excluded.
+    smoother : str
+        ``"estimator"``, ``"generic"`` or ``"truth"``.
+    """
+
+    image: NDArray
+    nrmse: float
+    ssim: float
+    rotations: NDArray[np.float64]
+    translations_mm: NDArray[np.float64]
+    applied_rotations: NDArray[np.float64]
+    applied_translations_mm: NDArray[np.float64]
+    residual: ResidualMotion
+    kx: NDArray[np.float64]
+    ky: NDArray[np.float64]
+    weights: NDArray[np.float64]
+    spoke_times_s: NDArray[np.float64]
+    reacquired: NDArray[np.int64]
+    reacquisition: AcquisitionResult | None
+    rot_err_deg: NDArray[np.float64]
+    trans_err_mm: NDArray[np.float64]
+    added_scan_time_s: float
+    smooth_ms: float
+    pass_ms: float
+    smoother: str
+
+    def metrics(self) -> HybridMetrics:
+        """The record for ``metrics.json``."""
+        n = self.spoke_times_s.size
+        tilt, shift = (
+            summary(self.residual.through_plane_deg),
+            summary(self.residual.through_plane_mm),
+        )
+        return HybridMetrics(
+            nrmse=self.nrmse,
+            ssim=self.ssim,
+            rot_err_mean_deg=float(self.rot_err_deg.mean()),
+            trans_err_mean_mm=float(self.trans_err_mm.mean()),
+            through_plane_mean_deg=tilt["mean"],
+            through_plane_max_deg=tilt["max"],
+            through_plane_mean_mm=shift["mean"],
+            through_plane_max_mm=shift["max"],
+            reacquired_spokes=int(self.reacquired.size),
+            added_scan_time_s=self.added_scan_time_s,
+            smooth_ms_per_spoke=self.smooth_ms / n,
+            pass_ms_per_spoke=self.pass_ms / n,
+            smoother=self.smoother,
+        )
+
+
+def smooth_poses(
+    estimator: Estimator,
+    setup: TrackerSetup,
+    samples: Sequence[TrackerSample],
+    times_s: ArrayLike,
+    *,
+    config: RetrospectiveConfig,
+    label: str,
+    truth: RigidMotion | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
+    """Non-causal poses at ``times_s``: rotations (n, 3, 3), translations (n, 3), which smoother.
+
+    The estimator's ``smooth`` when it has one and ``config.smoother`` is
+    ``"estimator"``; the true poses (``truth``) for ``"truth"``; otherwise
+    the generic default with ``config.generic_half_window_ms``. Every pose is
+    checked (:func:`~mrisim.scanner.prospective.check_pose`).
+    """
+    times = np.asarray(times_s, dtype=np.float64).reshape(-1)
+    if config.smoother == "truth":
+        if truth is None:
+            raise ValueError(f"{label}: smoother 'truth' needs the true motion")
+        rot, trans = truth.rotations_translations(times)
+        return rot, trans, "truth"
+    own = getattr(estimator, "smooth", None)
+    if config.smoother == "estimator" and callable(own):
+        poses, source = list(own(setup, samples, times)), "estimator"
+    else:
+        half = config.generic_half_window_ms / 1e3
+        poses, source = smooth_static_fits(setup, samples, times, half_window_s=half), "generic"
+    if len(poses) != times.size:
+        raise ValueError(f"{label}: smooth returned {len(poses)} poses for {times.size} times")
+    for k, pose in enumerate(poses):
+        check_pose(pose, f"{label} (smooth)", k)
+    rot = np.array([p.rotation for p in poses]).reshape(-1, 3, 3)
+    trans = np.array([p.translation_mm for p in poses]).reshape(-1, 3)
+    return rot, trans, source
+
+
+def select_reacquisitions(residual: ResidualMotion, config: ReacquireConfig) -> NDArray[np.int64]:
+    """Spokes whose residual exceeds a threshold: the worst ``max_spokes``, in index order.
+
+    A spoke is over when its residual rotation exceeds ``threshold_deg`` or
+    its residual translation ``threshold_mm``; "worst" is the largest ratio
+    of residual to threshold.
+    """
+    ratios = []
+    if config.threshold_deg is not None:
+        ratios.append(residual.rotation_deg / config.threshold_deg)
+    if config.threshold_mm is not None:
+        ratios.append(residual.translation_mm / config.threshold_mm)
+    worst = np.max(ratios, axis=0)
+    over = np.flatnonzero(worst > 1.0)
+    order = over[np.argsort(-worst[over], kind="stable")]
+    return np.sort(order[: config.max_spokes]).astype(np.int64)
+
+
+def hybrid_pass(
+    inputs: RetrospectiveInputs,
+    scan: ProspectiveScan,
+    acquisition: AcquisitionResult,
+    estimator: Estimator,
+    *,
+    noise: ThermalNoise | None,
+    noise_index: int,
+) -> HybridResult:
+    """The retrospective pass for one estimator (module docstring).
+
+    Parameters
+    ----------
+    inputs : RetrospectiveInputs
+        What the run's estimators share.
+    scan : ProspectiveScan
+        The estimator's scan, after its last spoke (reacquisition continues it).
+    acquisition : AcquisitionResult
+        Its prospective acquisition as recorded (poses applied per spoke;
+        k-space with its thermal noise).
+    estimator : Estimator
+        Whose ``smooth`` re-estimates the poses.
+    noise : ThermalNoise or None
+        Thermal noise of the reacquired spokes (their own stream).
+    noise_index : int
+        The estimator's noise realisation.
+    """
+    start = time.perf_counter()
+    cfg = inputs.config
+    label = acquisition.label
+    chain = inputs.receive
+    applied_r = acquisition.rotation_hat.copy()
+    applied_d = acquisition.translation_hat_mm.copy()
+    times = inputs.spoke_times_s.copy()
+    data = np.array(acquisition.kspace, dtype=np.complex128, copy=True)
+    reacquired = np.zeros(0, dtype=np.int64)
+    reacquisition = None
+    smooth_ms = scanner_ms = 0.0
+    if cfg.reacquire is not None:
+        t_end = float(times[-1])
+        arrived = [s for s in inputs.samples if s.arrival_s <= t_end + ARRIVAL_TOL_S]
+        t0 = time.perf_counter()
+        r_dec, d_dec, _ = smooth_poses(
+            estimator, inputs.setup, arrived, times, config=cfg, label=label, truth=inputs.motion
+        )
+        smooth_ms += (time.perf_counter() - t0) * 1e3
+        decision = residual_motion(inputs.physics, applied_r, applied_d, r_dec, d_dec)
+        reacquired = select_reacquisitions(decision, cfg.reacquire)
+        if reacquired.size:
+            t_scan = time.perf_counter()
+            new_times = t_end + inputs.tr_s * np.arange(1, reacquired.size + 1)
+            true_r, true_d = inputs.motion.rotations_translations(new_times)
+            reacquisition = scan.record(
+                inputs.kx[reacquired], inputs.ky[reacquired], new_times, true_r, true_d
+            )
+            fresh = chain.add_noise(
+                reacquisition.kspace,
+                noise,
+                noise_index,
+                stream=1,
+                n_slots=cfg.reacquire.max_spokes,
+            )
+            data[..., reacquired, :] = fresh
+            applied_r[reacquired] = reacquisition.rotation_hat
+            applied_d[reacquired] = reacquisition.translation_hat_mm
+            times[reacquired] = new_times
+            scanner_ms = (time.perf_counter() - t_scan) * 1e3
+    t0 = time.perf_counter()
+    rot, trans, source = smooth_poses(
+        estimator, inputs.setup, inputs.samples, times, config=cfg, label=label, truth=inputs.motion
+    )
+    smooth_ms += (time.perf_counter() - t0) * 1e3
+    residual = residual_motion(inputs.physics, applied_r, applied_d, rot, trans)
+    kx_m, ky_m, corrected = move_spokes(inputs.kx, inputs.ky, data, residual)
+    recon = inputs.reconstructor
+    weights = moved_density(
+        inputs.kx,
+        inputs.ky,
+        kx_m,
+        ky_m,
+        recon.weights,
+        method=inputs.density,
+        n=inputs.n,
+        fov_mm=inputs.fov_mm,
+    )
+    moved = Reconstructor(
+        kx_m,
+        ky_m,
+        n=inputs.n,
+        fov_mm=inputs.fov_mm,
+        method=recon.method,  # type: ignore[arg-type]
+        cg_iterations=recon.cg_iterations,
+        cg_tol=recon.cg_tol,
+        cg_weighted=recon.cg_weighted,
+        eps=recon.operator.eps,
+        weights=weights,
+    )
+    image = chain.reconstruct(moved, corrected)
+    pass_ms = (
+        time.perf_counter() - start
+    ) * 1e3 - scanner_ms  # the scanner's time is not the pass's
+    true_r, true_d = inputs.motion.rotations_translations(times)
+    rot_err, trans_err = pose_errors(rot, trans, true_r, true_d)
+    return HybridResult(
+        image=image,
+        nrmse=nrmse(image, inputs.gold_image),
+        ssim=ssim(image, inputs.gold_image),
+        rotations=rot,
+        translations_mm=trans,
+        applied_rotations=applied_r,
+        applied_translations_mm=applied_d,
+        residual=residual,
+        kx=kx_m,
+        ky=ky_m,
+        weights=weights,
+        spoke_times_s=times,
+        reacquired=reacquired,
+        reacquisition=reacquisition,
+        rot_err_deg=rot_err,
+        trans_err_mm=trans_err,
+        added_scan_time_s=float(reacquired.size * inputs.tr_s),
+        smooth_ms=smooth_ms,
+        pass_ms=pass_ms,
+        smoother=source,
+    )

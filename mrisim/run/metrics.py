@@ -1,0 +1,343 @@
+"""Image and pose scores: NRMSE, SSIM, per-spoke pose errors, step times, and the
+one record of an estimator's scores (:class:`EstimatorMetrics`) that
+``metrics.json``, the sweep tables and every printed table are written from."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mrisim.geometry.so3 import relative_angles_deg
+
+__all__ = [
+    "nrmse",
+    "ssim",
+    "pose_errors",
+    "summary",
+    "step_time_summary",
+    "EstimatorMetrics",
+    "HybridMetrics",
+    "METRIC_COLUMNS",
+    "HYBRID_COLUMNS",
+    "metrics_table",
+]
+
+
+def nrmse(image: ArrayLike, gold: ArrayLike, *, mask: ArrayLike | None = None) -> float:
+    """``||x - x_gold||_2 / ||x_gold||_2`` over complex values.
+
+    Parameters
+    ----------
+    image, gold : array_like
+        Reconstructions of the same shape (complex allowed).
+    mask : array_like of bool, optional
+        Restrict both norms to these pixels; default the whole image.
+    """
+    x = np.asarray(image)
+    g = np.asarray(gold)
+    if x.shape != g.shape:
+        raise ValueError(f"shape mismatch: {x.shape} vs {g.shape}")
+    if mask is not None:
+        m = np.asarray(mask, dtype=bool)
+        x, g = x[m], g[m]
+    denom = np.linalg.norm(g)
+    if denom == 0:
+        raise ValueError("the gold standard is zero: NRMSE is undefined")
+    return float(np.linalg.norm(x - g) / denom)
+
+
+def ssim(image: ArrayLike, gold: ArrayLike) -> float:
+    """SSIM of the magnitude images (scikit-image), data range from the gold standard."""
+    from skimage.metrics import structural_similarity  # imported when scoring, not to validate
+
+    x = np.abs(np.asarray(image))
+    g = np.abs(np.asarray(gold))
+    data_range = float(g.max() - g.min()) or 1.0
+    return float(structural_similarity(x, g, data_range=data_range))
+
+
+def pose_errors(
+    rotation_hat: NDArray[np.float64],
+    translation_hat_mm: NDArray[np.float64],
+    rotation_true: NDArray[np.float64],
+    translation_true_mm: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per-spoke pose errors.
+
+    Parameters
+    ----------
+    rotation_hat, rotation_true : ndarray, shape (n, 3, 3)
+    translation_hat_mm, translation_true_mm : ndarray, shape (n, 3)
+
+    Returns
+    -------
+    rot_err_deg : ndarray, shape (n,)
+        Angle of ``R_hat^T R`` (degrees).
+    trans_err_mm : ndarray, shape (n,)
+        ``|d - d_hat|`` (mm).
+    """
+    rot_err_deg = relative_angles_deg(rotation_hat, rotation_true)
+    trans_err_mm = np.linalg.norm(translation_true_mm - translation_hat_mm, axis=1)
+    return rot_err_deg, trans_err_mm
+
+
+def summary(values: ArrayLike) -> dict[str, float]:
+    """``{"mean": ..., "max": ...}`` of a per-spoke error."""
+    v = np.asarray(values, dtype=np.float64)
+    return {"mean": float(v.mean()), "max": float(v.max())}
+
+
+def step_time_summary(step_ms: ArrayLike) -> dict[str, float]:
+    """``{"median": ..., "p95": ...}`` of per-spoke estimator times (ms)."""
+    v = np.asarray(step_ms, dtype=np.float64)
+    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+
+
+@dataclass(frozen=True)
+class HybridMetrics:
+    """The scores of an estimator's hybrid (prospective + retrospective) correction.
+
+    Attributes
+    ----------
+    nrmse, ssim : float
+        Image scores of the hybrid reconstruction against the gold standard.
+    rot_err_mean_deg, trans_err_mean_mm : float
+        Mean over spokes of the retrospective pose's error against the truth
+        (angle of ``R_s^T R`` in deg, ``|d - d_s|`` in mm, 3D).
+    through_plane_mean_deg, through_plane_max_deg : float
+        Mean and maximum over spokes of the estimated residual through-plane
+        rotation left uncorrected (deg; :mod:`mrisim.recon.spoke_correction`).
+    through_plane_mean_mm, through_plane_max_mm : float
+        The same for the through-plane shift (mm).
+    reacquired_spokes : int
+        Spokes reacquired at the end of the scan.
+    added_scan_time_s : float
+        The scan time they added (s).
+    smooth_ms_per_spoke, pass_ms_per_spoke : float
+        Wall time of the smoothing, and of the whole retrospective pass
+        (smoothing, correction, density weights, reconstruction; reacquired
+        spokes excluded), divided by the number of spokes (ms).
+    smoother : str
+        ``"estimator"`` (its own ``smooth``), ``"generic"`` or ``"truth"``.
+    """
+
+    nrmse: float
+    ssim: float
+    rot_err_mean_deg: float
+    trans_err_mean_mm: float
+    through_plane_mean_deg: float
+    through_plane_max_deg: float
+    through_plane_mean_mm: float
+    through_plane_max_mm: float
+    reacquired_spokes: int
+    added_scan_time_s: float
+    smooth_ms_per_spoke: float
+    pass_ms_per_spoke: float
+    smoother: str
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``"hybrid"`` entry of ``metrics.json`` (docs/results.md)."""
+        return {
+            "nrmse": self.nrmse,
+            "ssim": self.ssim,
+            "rot_err_deg": {"mean": self.rot_err_mean_deg},
+            "trans_err_mm": {"mean": self.trans_err_mean_mm},
+            "through_plane_residual": {
+                "mean_deg": self.through_plane_mean_deg,
+                "max_deg": self.through_plane_max_deg,
+                "mean_mm": self.through_plane_mean_mm,
+                "max_mm": self.through_plane_max_mm,
+            },
+            "reacquired_spokes": self.reacquired_spokes,
+            "added_scan_time_s": self.added_scan_time_s,
+            "ms_per_spoke": {"smooth": self.smooth_ms_per_spoke, "pass": self.pass_ms_per_spoke},
+            "smoother": self.smoother,
+        }
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any]) -> HybridMetrics:
+        """Inverse of :meth:`to_json`."""
+        tp = entry["through_plane_residual"]
+        return cls(
+            nrmse=entry["nrmse"],
+            ssim=entry["ssim"],
+            rot_err_mean_deg=entry["rot_err_deg"]["mean"],
+            trans_err_mean_mm=entry["trans_err_mm"]["mean"],
+            through_plane_mean_deg=tp["mean_deg"],
+            through_plane_max_deg=tp["max_deg"],
+            through_plane_mean_mm=tp["mean_mm"],
+            through_plane_max_mm=tp["max_mm"],
+            reacquired_spokes=entry["reacquired_spokes"],
+            added_scan_time_s=entry["added_scan_time_s"],
+            smooth_ms_per_spoke=entry["ms_per_spoke"]["smooth"],
+            pass_ms_per_spoke=entry["ms_per_spoke"]["pass"],
+            smoother=entry["smoother"],
+        )
+
+    def to_row(self) -> dict[str, float]:
+        """The :data:`HYBRID_COLUMNS` of a flat row."""
+        return {
+            f"hybrid_{f.name}": getattr(self, f.name) for f in fields(self) if f.name != "smoother"
+        }
+
+
+#: Columns a flat row gains with a hybrid record (:meth:`HybridMetrics.to_row`).
+HYBRID_COLUMNS: tuple[str, ...] = tuple(
+    f"hybrid_{f.name}" for f in fields(HybridMetrics) if f.name != "smoother"
+)
+
+
+@dataclass(frozen=True)
+class EstimatorMetrics:
+    """The scores of one estimator in one run.
+
+    Attributes
+    ----------
+    nrmse, ssim : float
+        Image scores against the gold standard.
+    rot_err_mean_deg, rot_err_max_deg : float
+        Mean and maximum over spokes of the angle of ``R_hat^T R`` (deg).
+    trans_err_mean_mm, trans_err_max_mm : float
+        Mean and maximum of ``|d - d_hat|`` (mm).
+    step_median_ms, step_p95_ms : float
+        Median and 95th percentile of the estimator's time per spoke (ms).
+    hybrid : HybridMetrics or None
+        The hybrid correction's scores, when the run had a retrospective pass.
+    """
+
+    nrmse: float
+    ssim: float
+    rot_err_mean_deg: float
+    rot_err_max_deg: float
+    trans_err_mean_mm: float
+    trans_err_max_mm: float
+    step_median_ms: float
+    step_p95_ms: float
+    hybrid: HybridMetrics | None = None
+
+    @classmethod
+    def from_run(
+        cls,
+        *,
+        nrmse: float,
+        ssim: float,
+        rot_err_deg: ArrayLike,
+        trans_err_mm: ArrayLike,
+        step_ms: ArrayLike,
+        hybrid: HybridMetrics | None = None,
+    ) -> EstimatorMetrics:
+        """The record of per-spoke errors and step times."""
+        rot, trans, step = summary(rot_err_deg), summary(trans_err_mm), step_time_summary(step_ms)
+        return cls(
+            hybrid=hybrid,
+            nrmse=float(nrmse),
+            ssim=float(ssim),
+            rot_err_mean_deg=rot["mean"],
+            rot_err_max_deg=rot["max"],
+            trans_err_mean_mm=trans["mean"],
+            trans_err_max_mm=trans["max"],
+            step_median_ms=step["median"],
+            step_p95_ms=step["p95"],
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``metrics.json`` entry: ``{"nrmse", "ssim", "rot_err_deg": {"mean", "max"},
+        "trans_err_mm": {"mean", "max"}, "step_ms": {"median", "p95"}}``, and
+        ``"hybrid"`` (:meth:`HybridMetrics.to_json`) when there is one."""
+        out: dict[str, Any] = {
+            "nrmse": self.nrmse,
+            "ssim": self.ssim,
+            "rot_err_deg": {"mean": self.rot_err_mean_deg, "max": self.rot_err_max_deg},
+            "trans_err_mm": {"mean": self.trans_err_mean_mm, "max": self.trans_err_max_mm},
+            "step_ms": {"median": self.step_median_ms, "p95": self.step_p95_ms},
+        }
+        if self.hybrid is not None:
+            out["hybrid"] = self.hybrid.to_json()
+        return out
+
+    @classmethod
+    def from_json(cls, entry: Mapping[str, Any]) -> EstimatorMetrics:
+        """Inverse of :meth:`to_json`."""
+        return cls(
+            nrmse=entry["nrmse"],
+            ssim=entry["ssim"],
+            rot_err_mean_deg=entry["rot_err_deg"]["mean"],
+            rot_err_max_deg=entry["rot_err_deg"]["max"],
+            trans_err_mean_mm=entry["trans_err_mm"]["mean"],
+            trans_err_max_mm=entry["trans_err_mm"]["max"],
+            step_median_ms=entry["step_ms"]["median"],
+            step_p95_ms=entry["step_ms"]["p95"],
+            hybrid=HybridMetrics.from_json(entry["hybrid"]) if "hybrid" in entry else None,
+        )
+
+    def to_row(self) -> dict[str, float]:
+        """A flat row with the :data:`METRIC_COLUMNS` as keys (a sweep table's columns),
+        then the :data:`HYBRID_COLUMNS` when there is a hybrid record."""
+        row = {name: getattr(self, name) for name in METRIC_COLUMNS}
+        if self.hybrid is not None:
+            row.update(self.hybrid.to_row())
+        return row
+
+
+#: Columns of a flat metrics row, in order (:meth:`EstimatorMetrics.to_row`), without
+#: the optional hybrid record.
+METRIC_COLUMNS: tuple[str, ...] = tuple(
+    f.name for f in fields(EstimatorMetrics) if f.name != "hybrid"
+)
+
+
+def metrics_table(records: Mapping[str, EstimatorMetrics], *, markdown: bool = False) -> str:
+    """The records as a table, one line per estimator.
+
+    The plain-text table (the one ``mrisim run`` prints) shows the means and
+    the median step time; the Markdown one (``results/README.md``) shows
+    means, maxima and the 95th percentile too. When any record has a hybrid
+    part, both gain its NRMSE and SSIM as the last columns.
+    """
+    hybrid = any(m.hybrid is not None for m in records.values())
+
+    def hyb(m: EstimatorMetrics, fmt: str) -> tuple[str, str]:
+        if m.hybrid is None:
+            return "-", "-"
+        return format(m.hybrid.nrmse, fmt), format(m.hybrid.ssim, fmt)
+
+    if markdown:
+        head = (
+            "| estimator | NRMSE | SSIM | rot. error mean / max (deg) "
+            "| transl. error mean / max (mm) | step median / p95 (ms) |"
+        )
+        rule = "|---|---|---|---|---|---|"
+        if hybrid:
+            head += " hybrid NRMSE | hybrid SSIM |"
+            rule += "---|---|"
+        lines = [head, rule]
+        for name, m in records.items():
+            line = (
+                f"| {name} | {m.nrmse:.4f} | {m.ssim:.4f} "
+                f"| {m.rot_err_mean_deg:.3f} / {m.rot_err_max_deg:.3f} "
+                f"| {m.trans_err_mean_mm:.3f} / {m.trans_err_max_mm:.3f} "
+                f"| {m.step_median_ms:.3f} / {m.step_p95_ms:.3f} |"
+            )
+            if hybrid:
+                h_nrmse, h_ssim = hyb(m, ".4f")
+                line += f" {h_nrmse} | {h_ssim} |"
+            lines.append(line)
+        return "\n".join(lines)
+    head = f"{'estimator':<16}{'NRMSE':>8}{'SSIM':>8}{'rot deg':>10}{'trans mm':>10}{'step ms':>10}"
+    if hybrid:
+        head += f"{'hyb NRMSE':>11}{'hyb SSIM':>10}"
+    lines = [head]
+    for name, m in records.items():
+        line = (
+            f"{name:<16}{m.nrmse:>8.4f}{m.ssim:>8.4f}{m.rot_err_mean_deg:>10.4f}"
+            f"{m.trans_err_mean_mm:>10.4f}{m.step_median_ms:>10.3f}"
+        )
+        if hybrid:
+            h_nrmse, h_ssim = hyb(m, ".4f")
+            line += f"{h_nrmse:>11}{h_ssim:>10}"
+        lines.append(line)
+    return "\n".join(lines)

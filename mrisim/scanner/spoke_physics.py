@@ -1,0 +1,109 @@
+"""Signal models of one spoke: what the scanner records from a moving object.
+
+A model has two parts (:class:`SpokePhysics`):
+
+- :meth:`~SpokePhysics.fov_frame`: the field-of-view frame ``(R_fov,
+  d_fov)`` the scanner applies for an estimated pose (the planar model can
+  only rotate the FOV about z and shift it in-plane; a slice-selective model
+  moves the slice in 3D);
+- :meth:`~SpokePhysics.signal`: the signal at nominal k-space coordinates of
+  the FOV frame, with the object at its true pose and the FOV updated for the
+  estimated pose (``docs/conventions.md``)::
+
+      s(k) = integral m_t(r) w(r) exp(-i 2 pi (R_fov k).(r - d_fov)) dr,
+
+  ``m_t(r) = m(R^T (r - d))`` the moved object and ``w`` the model's
+  weighting (none for the planar model, the slice profile for slice
+  selection). An exact estimate gives the motion-free signal.
+
+A receive coil fixed in the scanner frame with sensitivity ``sum_j a_j
+exp(i 2 pi f_j . r)`` multiplies the integrand, so its signal is ``sum_j a_j
+exp(i 2 pi f_j . d_fov) s(k - R_fov^T f_j)``: a signal model needs no more
+than :meth:`~SpokePhysics.signal` at shifted coordinates.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from mrisim.geometry.pose import Pose
+
+__all__ = ["KSpaceModel", "SpokePhysics", "PlanarPhysics", "rotation_about_z"]
+
+
+class KSpaceModel(Protocol):
+    """Anything with an exact 2D ``kspace(kx, ky)`` in cycles/mm (a 2D phantom)."""
+
+    def kspace(self, kx: NDArray[np.float64], ky: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """Complex k-space values at the given coordinates."""
+        ...
+
+
+class SpokePhysics(Protocol):
+    """The signal model of a spoke (see the module docstring)."""
+
+    def fov_frame(self, estimated_pose: Pose) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(R_fov (3, 3), d_fov (3,) mm)``: the FOV the scanner applies for an estimate."""
+        ...
+
+    def signal(
+        self, k_fov: ArrayLike, true_pose: Pose, estimated_pose: Pose
+    ) -> NDArray[np.complex128]:
+        """Signal at FOV-frame k-space points ``k_fov`` (2 or 3, n), cycles/mm."""
+        ...
+
+
+def rotation_about_z(angle_rad: float) -> NDArray[np.float64]:
+    """The 3x3 rotation about z by ``angle_rad``."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rot2(angle_rad: float) -> NDArray[np.float64]:
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return np.array([[c, -s], [s, c]])
+
+
+class PlanarPhysics:
+    """The paper's planar model: a 2D object, in-plane motion only.
+
+    Only the in-plane parts of the poses reach the image: the angle ``theta =
+    atan2(R[1, 0], R[0, 0])`` and ``d[:2]``. The scanner rotates the readout
+    by the estimate's in-plane angle and demodulates with its in-plane shift,
+    so at nominal ``k``::
+
+        s(k) = exp(-i 2 pi (R_hat k).(d - d_hat)) M(rot(theta_hat - theta) k).
+
+    Parameters
+    ----------
+    phantom : KSpaceModel
+        The object at the reference pose, with closed-form 2D k-space.
+    """
+
+    def __init__(self, phantom: KSpaceModel) -> None:
+        self.phantom = phantom
+
+    def fov_frame(self, estimated_pose: Pose) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The in-plane part of the estimate: rotation about z by its angle, shift (dx, dy, 0)."""
+        d = estimated_pose.translation_mm
+        return rotation_about_z(estimated_pose.in_plane_angle_rad), np.array([d[0], d[1], 0.0])
+
+    def signal(
+        self, k_fov: ArrayLike, true_pose: Pose, estimated_pose: Pose
+    ) -> NDArray[np.complex128]:
+        """Signal at nominal in-plane coordinates ``k_fov[:2]`` (cycles/mm), shape ``k_fov[0]``.
+
+        ``R^T R_hat`` is the rotation by the residual angle ``theta_hat -
+        theta``, computed once, so an exact estimate gives exactly the nominal
+        coordinates and a unit phase: the gold standard, bit for bit.
+        """
+        k = np.asarray(k_fov, dtype=np.float64)
+        k_nom = k[:2].reshape(2, -1)
+        hat_rad = estimated_pose.in_plane_angle_rad
+        k_obj = _rot2(hat_rad - true_pose.in_plane_angle_rad) @ k_nom
+        residual_mm = true_pose.in_plane_translation_mm - estimated_pose.in_plane_translation_mm
+        phase = np.exp(-2j * np.pi * (residual_mm @ (_rot2(hat_rad) @ k_nom)))
+        return (phase * self.phantom.kspace(k_obj[0], k_obj[1])).reshape(k.shape[1:])
