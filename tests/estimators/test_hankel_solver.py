@@ -12,7 +12,13 @@ from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
 from mrisim.estimators.hankel import feasible_bounds, solve_window
-from mrisim.estimators.hankel.operators import gram_svt, hankel, hankel_adjoint
+from mrisim.estimators.hankel.admm import admm_solve, initial_state
+from mrisim.estimators.hankel.operators import (
+    gram_svt,
+    hankel,
+    hankel_adjoint,
+    reduce_observation,
+)
 from mrisim.estimators.hankel.options import AdmmOptions, SolverOptions
 from mrisim.estimators.hankel.params import SOLVER_NAMES, HankelParams
 from mrisim.estimators.hankel.reference import cvxpy_window
@@ -105,7 +111,7 @@ def test_fill_gives_a_partial_sample_the_bound_of_its_completed_sample():
     y[1, 5] = np.nan
     y[3, [2, 9]] = np.nan
     e = feasible_bounds(y, b, 0.1, fill=fill)
-    for t in (1, 3):
+    for t in range(4):  # samples 1 and 3 are partial, 0 and 2 complete
         completed = np.where(np.isfinite(y[t]), y[t], fill[t])
         x = np.linalg.lstsq(b, completed, rcond=None)[0]
         ok = np.isfinite(y[t])
@@ -113,8 +119,11 @@ def test_fill_gives_a_partial_sample_the_bound_of_its_completed_sample():
         assert np.allclose(e[t, ok], 0.1 * need, rtol=1e-12)
         assert np.all(np.isinf(e[t, ~ok]))
     # Complete samples are untouched by the fill: the paper's problem where it is defined.
+    # Equal to rounding, not bit for bit: the fill makes every sample complete, so their fits
+    # are one least-squares call with four right-hand sides instead of two, and OpenBLAS
+    # (0.3.31, numpy 2.4) rounds a column differently with a different number beside it.
     plain = feasible_bounds(y, b, 0.1)
-    assert np.array_equal(e[[0, 2]], plain[[0, 2]])
+    np.testing.assert_allclose(e[[0, 2]], plain[[0, 2]], rtol=1e-12)
     # Without the fill a partial sample's box is smaller than with it (fewer residual dof).
     assert plain[1, np.isfinite(y[1])].max() <= e[1, np.isfinite(y[1])].max() + 1e-12
 
@@ -227,12 +236,13 @@ def test_warm_start_reaches_the_same_optimum(solver):
     assert abs(warm.objective - cold.objective) <= 1e-6 * cold.objective
 
 
-def test_compiled_kernel_matches_numpy_reference_path():
-    """The numba kernel and the numpy implementation of the same iteration agree."""
-    from mrisim.estimators.hankel.admm import admm_solve, initial_state
-    from mrisim.estimators.hankel.operators import reduce_observation
+def _admm_window(seed: int):
+    """A tracker window (w = 8) as the ADMM sees it: ``q``, ``lo``, ``hi`` and a cold start.
 
-    y, b, sigma = _tracker_window(8, 8)
+    Lengths in units of 0.1 (about one bound); the start is the samples' least-squares
+    fits, the last one repeated for the prediction.
+    """
+    y, b, sigma = _tracker_window(seed, 8)
     eps = feasible_bounds(y, b, sigma) / 0.1
     red = reduce_observation(b)
     ys = np.where(np.isfinite(y), y, 0.0) / 0.1
@@ -240,10 +250,50 @@ def test_compiled_kernel_matches_numpy_reference_path():
     hi = np.where(np.isfinite(y), ys + eps, np.inf).T
     z0 = np.linalg.lstsq(red.q, ys.T, rcond=None)[0]
     z0 = np.concatenate([z0, z0[:, -1:]], axis=1)
+    return red.q, lo, hi, z0, y.shape[0]
+
+
+@pytest.mark.parametrize(
+    ("seed", "memory", "rel_tol"),
+    [(8, 10, 1e-9), (8, 1, 1e-9), (20, 2, 1e-6)],
+)
+def test_compiled_kernel_takes_the_numpy_reference_path_step_for_step(seed, memory, rel_tol):
+    """The numba kernel and the numpy implementation make the same iterates, to rounding.
+
+    A fixed budget of map evaluations (a tolerance no iterate meets), with Anderson
+    steps both taken and rejected; with memory 1 (window 8) and 2 (window 20) the
+    memory fills and wraps around. The budget is short on purpose: the two paths round
+    apart (their BLAS calls differ), and once a safeguard decision flips, the iterates
+    part (window 8: 1e-10 apart after 300 evaluations, 5 after 1000). Where the memory
+    fills, its least-squares systems are near singular (regularised at 1e-10 of their
+    trace) and amplify the rounding: window 20 ends 2.5e-5 apart (2e-8 of the largest
+    entry), one less memory slot 0.5 apart.
+    """
+    q, lo, hi, z0, n_meas = _admm_window(seed)
+    opts = AdmmOptions(tol=1e-300, max_iter=200, aa_memory=memory)
+    start = initial_state(z0, q, n_meas, opts.rho, opts.box_ratio)
+    fast, it_fast, ok_fast = admm_solve(q, lo, hi, start, opts)
+    slow, it_slow, ok_slow = admm_solve(q, lo, hi, start, opts, compiled=False)
+    assert it_fast == it_slow >= opts.max_iter and not ok_fast and not ok_slow
+    atol = rel_tol * np.abs(slow.z).max()
+    for a, b in ((fast.z, slow.z), (fast.w, slow.w), (fast.s, slow.s)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=atol)
+
+
+def test_compiled_kernel_and_numpy_reference_path_converge_to_the_same_solution():
+    """Both paths meet tol 1e-9, and their predictions agree.
+
+    Whether the safeguarded Anderson ADMM meets so tight a tolerance within a budget
+    depends on rounding on many windows (window 8: 4 of 15 starts perturbed by 1e-15
+    times their values stall at a residual of 2e-3 for 100 000 evaluations; numpy 2.4's
+    BLAS made the compiled path one of them). Window 16 converged from each of 30 such
+    starts, within 15 400 evaluations (4 700 typically), on the compiled path.
+    """
+    q, lo, hi, z0, n_meas = _admm_window(16)
     opts = AdmmOptions(tol=1e-9, max_iter=100_000)
-    start = initial_state(z0, red.q, y.shape[0], opts.rho, opts.box_ratio)
-    fast, it_fast, ok_fast = admm_solve(red.q, lo, hi, start, opts)
-    slow, it_slow, ok_slow = admm_solve(red.q, lo, hi, start, opts, compiled=False)
+    start = initial_state(z0, q, n_meas, opts.rho, opts.box_ratio)
+    fast, it_fast, ok_fast = admm_solve(q, lo, hi, start, opts)
+    slow, it_slow, ok_slow = admm_solve(q, lo, hi, start, opts, compiled=False)
     assert ok_fast and ok_slow
     np.testing.assert_allclose(fast.z[:, -2:], slow.z[:, -2:], atol=1e-4)
 
