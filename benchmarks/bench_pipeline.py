@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mrisim.run.simulation import build_estimators, prepare
-from mrisim.scanner.prospective import acquire
+from mrisim.run.builder import build_estimators, prepare
+from mrisim.scanner.scanner import acquire
 from mrisim.scenario import load_scenario
 
 DEFAULT = Path(__file__).resolve().parents[1] / "scenarios" / "quickstart.yaml"

@@ -39,8 +39,8 @@ import numpy as np  # noqa: E402
 from mrisim.recon.nufft import Reconstructor  # noqa: E402
 from mrisim.recon.spoke_correction import move_spokes, moved_density, residual_motion  # noqa: E402
 from mrisim.run.hybrid import smooth_poses  # noqa: E402
-from mrisim.run.simulation import build_estimators, prepare  # noqa: E402
-from mrisim.scanner.prospective import acquire  # noqa: E402
+from mrisim.run.builder import build_estimators, prepare  # noqa: E402
+from mrisim.scanner.scanner import acquire  # noqa: E402
 from mrisim.scenario import load_scenario, parse_scenario  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[1] / "scenarios" / "receive_chain.yaml"

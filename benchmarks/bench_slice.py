@@ -47,7 +47,7 @@ from mrisim.phantom.phantom2d import load_phantom  # noqa: E402
 from mrisim.phantom.shapes2d import Disk, DiskArray, Polygon, Rectangle  # noqa: E402
 from mrisim.phantom.shapes3d import Prism  # noqa: E402
 from mrisim.phantom.slice_profile import SliceProfile  # noqa: E402
-from mrisim.run.simulation import run_scenario  # noqa: E402
+from mrisim.run.builder import run_scenario  # noqa: E402
 from mrisim.scanner.spoke_physics import PlanarPhysics  # noqa: E402
 from mrisim.scenario import parse_scenario  # noqa: E402
 

@@ -98,10 +98,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from mrisim.run.builder import check_scenario, load_scenario, run_scenario
     from mrisim.run.folder import write_run
     from mrisim.run.metrics import metrics_table
-    from mrisim.run.simulation import check_scenario, run_scenario
-    from mrisim.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
@@ -125,8 +124,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from mrisim.run.simulation import check_scenario
-    from mrisim.scenario import load_scenario
+    from mrisim.run.builder import check_scenario, load_scenario
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
@@ -136,14 +134,16 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _checked_output(args: argparse.Namespace, scenario: object) -> Path:
-    """The run's output folder (``--out`` or results/NAME), if mrisim may write it."""
-    from mrisim.output import check_output_dir
+    """The run's output folder (``--out`` or :func:`mrisim.output.run_output_dir`), if mrisim
+    may write it."""
+    from mrisim.output import check_output_dir, run_output_dir
 
     if args.out is not None:
         return check_output_dir(args.out, where="--out")
     name = scenario.name  # type: ignore[attr-defined]
     source = scenario.source or "<scenario>"  # type: ignore[attr-defined]
-    return check_output_dir(Path("results") / name, where=f"{source}: output results/{name}")
+    out = run_output_dir(name)
+    return check_output_dir(out, where=f"{source}: output {out.as_posix()}")
 
 
 def _cmd_list(args: argparse.Namespace) -> int:

@@ -32,9 +32,11 @@ from mrisim.errors import MrisimInputError
 
 __all__ = [
     "MARKER",
+    "RESULTS_DIR",
     "check_output_dir",
     "check_writable_file",
     "atomic_output_dir",
+    "run_output_dir",
     "study_output_dir",
 ]
 
@@ -172,8 +174,21 @@ def atomic_output_dir(out_dir: str | Path, *, kind: str, where: str = "--out") -
         shutil.rmtree(old, ignore_errors=True)
 
 
+#: Where results go by default: ``results/NAME`` under the current folder.
+RESULTS_DIR = Path("results")
+
+
+def run_output_dir(name: str, *, results_dir: str | Path = RESULTS_DIR) -> Path:
+    """The default folder of a run's (or a study's) results: ``results_dir/NAME``.
+
+    ``mrisim run`` without ``--out`` writes there, ``mrisim figures`` writes
+    each scenario and study under its ``--results`` this way.
+    """
+    return Path(results_dir) / name
+
+
 def study_output_dir(name: str, output: str | None, base_dir: Path | None) -> Path:
     """A study file's output folder: its ``output`` relative to the file, else results/NAME."""
     if output is None:
-        return Path("results") / name
+        return run_output_dir(name)
     return (base_dir or Path.cwd()) / output

@@ -3,7 +3,7 @@
 import pytest
 
 from mrisim.errors import MrisimInputError
-from mrisim.run.simulation import check_scenario
+from mrisim.run.builder import check_scenario
 from mrisim.scenario import load_scenario
 
 

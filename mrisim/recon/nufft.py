@@ -161,6 +161,7 @@ class Reconstructor:
         if int(cg_iterations) < 1:
             raise ValueError(f"cg_iterations must be >= 1, got {cg_iterations!r}")
         self.method = method
+        self.density = density
         self.cg_iterations = int(cg_iterations)
         self.cg_tol = float(cg_tol)
         self.cg_weighted = bool(cg_weighted)

@@ -28,7 +28,7 @@ from mrisim.experiments.sweep import load_sweep, run_sweep
 from mrisim.output import check_output_dir, check_writable_file
 from mrisim.reproduce.readme import check_report_writable, write_results_readme
 from mrisim.run.folder import write_json, write_run
-from mrisim.run.simulation import check_scenario, run_scenario
+from mrisim.run.builder import check_scenario, run_scenario
 from mrisim.scenario import load_scenario
 
 __all__ = ["regenerate"]

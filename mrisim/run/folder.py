@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import h5py
 import numpy as np
@@ -53,11 +53,10 @@ from mrisim.config import parse_yaml
 from mrisim.geometry.grid import pixel_centres_mm, pixel_size_mm
 from mrisim.output import atomic_output_dir
 from mrisim.run.figures import comparison_figure, pose_figure
+from mrisim.run.hybrid import HybridResult
+from mrisim.run.simulation import RunInfo, RunInputs, RunResult
 from mrisim.scanner.slice_physics import SlicePhysics
-
-if TYPE_CHECKING:
-    from mrisim.run.hybrid import HybridResult
-    from mrisim.run.simulation import RunResult
+from mrisim.scanner.trajectory import RadialTrajectory
 
 __all__ = [
     "write_run",
@@ -110,14 +109,14 @@ def _put_image(
 def write_results_h5(path: str | Path, run: RunResult) -> None:
     """Write everything a run produced, in the layout of this module's docstring."""
     prep = run.inputs
-    scenario = prep.scenario
-    fov_mm, n = scenario.image.fov_mm, scenario.image.n
+    info = prep.info
+    fov_mm, n = prep.fov_mm, prep.n
     with h5py.File(path, "w") as f:
         f.attrs["mrisim_version"] = run.version
-        f.attrs["scenario_name"] = scenario.name
-        f.attrs["seed"] = scenario.seed
-        f.attrs["scenario_yaml"] = scenario.resolved_yaml()
-        _write_inputs(f.create_group("inputs"), scenario)
+        f.attrs["scenario_name"] = info.name
+        f.attrs["seed"] = info.seed
+        f.attrs["scenario_yaml"] = info.resolved_yaml
+        _write_inputs(f.create_group("inputs"), info)
         g = f.create_group("grid")
         x_mm, y_mm = pixel_centres_mm(n, fov_mm)
         _put(g, "x_mm", x_mm, "mm", "x of the pixel centre of each image column")
@@ -128,7 +127,7 @@ def write_results_h5(path: str | Path, run: RunResult) -> None:
         nominal = "nominal spoke coordinates in the FOV frame, acquisition order"
         _put(g, "kx", prep.kx, "cycles/mm", f"kx of the {nominal}")
         _put(g, "ky", prep.ky, "cycles/mm", f"ky of the {nominal}")
-        _put(g, "angles_rad", prep.trajectory.angles_rad, "rad", "nominal angle of each spoke")
+        _put(g, "angles_rad", _trajectory(prep).angles_rad, "rad", "nominal angle of each spoke")
         _put(g, "spoke_times_s", prep.spoke_times_s, "s", "acquisition time of each spoke")
         g = f.create_group("truth")
         _put(g, "rotation", prep.true_rotations, "1", "true rotation R of the object per spoke")
@@ -138,30 +137,30 @@ def write_results_h5(path: str | Path, run: RunResult) -> None:
         _put(g, "kspace", run.gold_kspace, "a.u.", "gold-standard spokes (no residual motion)")
         _put_image(g, "image", run.gold_image, "gold-standard reconstruction", f["grid"], fov_mm)
         est_group = f.create_group("estimators")
-        for spec in scenario.estimators:
-            g = est_group.create_group(spec.label)
-            g.attrs["kind"] = spec.kind
-            if spec.label in run.failures:
-                g.attrs["error"] = run.failures[spec.label].message
+        for entry in prep.estimators:
+            g = est_group.create_group(entry.label)
+            g.attrs["kind"] = entry.kind
+            if entry.label in run.failures:
+                g.attrs["error"] = run.failures[entry.label].message
                 continue
-            _write_estimator(g, run.estimators[spec.label], f["grid"], fov_mm)
+            _write_estimator(g, run.estimators[entry.label], f["grid"], fov_mm)
         if prep.receive.coils is not None or run.noise_floor is not None:
             _write_receive(f.create_group("receive"), run)
 
 
 def _write_receive(g: h5py.Group, run: RunResult) -> None:
     """The ``receive/`` group: coils, their maps and noise correlation, the noise and its floor."""
-    chain = run.inputs.receive
-    sc = run.inputs.scenario
-    acq = sc.acquisition
+    prep = run.inputs
+    chain = prep.receive
+    snr = prep.info.snr
     g.attrs["n_coils"] = chain.n_coils
-    g.attrs["combination"] = chain.combination if chain.coils is not None else "none"
+    g.attrs["combination"] = prep.combiner.method if chain.coils is not None else "none"
     g.attrs["noise_sigma"] = run.noise_sigma
-    g.attrs["snr"] = np.nan if acq.snr is None else acq.snr
-    g.attrs["noise_pairing"] = acq.noise_pairing
+    g.attrs["snr"] = np.nan if snr is None else snr
+    g.attrs["noise_pairing"] = chain.noise_pairing
     if chain.coils is not None:
         coils = chain.coils
-        maps = coils.maps(sc.image.n, sc.image.fov_mm)
+        maps = coils.maps(prep.n, prep.fov_mm)
         _put(g, "maps", maps, "1", "coil sensitivity maps on the image grid (n_coils, n, n)")
         _put(g, "noise_correlation", chain.correlation, "1", "coil noise correlation matrix")
         _put(g, "coil_positions_mm", coils.positions_mm, "mm", "coil centres, scanner frame")
@@ -182,7 +181,7 @@ def _write_receive(g: h5py.Group, run: RunResult) -> None:
             run.noise_floor.image,
             "gold standard + the noise",
             grid,
-            sc.image.fov_mm,
+            prep.fov_mm,
         )
         floor.attrs["nrmse"] = run.noise_floor.nrmse
         floor.attrs["ssim"] = run.noise_floor.ssim
@@ -237,11 +236,18 @@ def _write_hybrid(g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm:
     g.attrs["pass_ms"] = hybrid.pass_ms
 
 
-def _write_inputs(group: h5py.Group, scenario: Any) -> None:
-    group["scenario_yaml"] = scenario.resolved_yaml()
+def _trajectory(prep: RunInputs) -> RadialTrajectory:
+    """The run's trajectory (a run built from a scenario always has one)."""
+    if prep.trajectory is None:
+        raise ValueError("a run's results need the scanner's trajectory")
+    return prep.trajectory
+
+
+def _write_inputs(group: h5py.Group, info: RunInfo) -> None:
+    group["scenario_yaml"] = info.resolved_yaml
     group["scenario_yaml"].attrs["description"] = "the resolved scenario, every default filled in"
     files = group.create_group("files")
-    for field, path in scenario.input_files().items():
+    for field, path in info.input_files.items():
         ds = files.create_dataset(field, data=np.void(Path(path).read_bytes()))
         ds.attrs["path"] = str(path)
         ds.attrs["description"] = f"the bytes of the file the scenario's {field} named"
@@ -334,17 +340,17 @@ def write_run(
         write_exports(
             run,
             tmp,
-            ismrmrd=ismrmrd or inputs.scenario.output.ismrmrd,
-            nifti=nifti or inputs.scenario.output.nifti,
+            ismrmrd=ismrmrd or inputs.info.ismrmrd,
+            nifti=nifti or inputs.info.nifti,
         )
         write_json(tmp / "metrics.json", run.metrics_json())
         comparison_figure(
             tmp / "comparison.png",
             run.gold_image,
             panels,
-            fov_mm=inputs.scenario.image.fov_mm,
+            fov_mm=inputs.fov_mm,
             inset_mm=inputs.phantom.regions.get("resolution_insert"),
-            title=inputs.scenario.name,
+            title=inputs.info.name,
             extra_insets=extra,
             notes=_slice_residuals(run) if sliced else None,
             hybrid_panels=hybrid or None,
@@ -360,7 +366,7 @@ def write_run(
             inputs.true_rotations,
             inputs.true_translations_mm,
             estimates,
-            title=inputs.scenario.name,
+            title=inputs.info.name,
             through_plane=True if sliced else None,
         )
 
@@ -368,7 +374,7 @@ def write_run(
 def write_exports(run: RunResult, folder: Path, *, ismrmrd: bool, nifti: bool) -> None:
     """The ISMRMRD files and NIfTI images of a run into ``folder`` (see :func:`write_run`)."""
     prep = run.inputs
-    sc = prep.scenario
+    trajectory = _trajectory(prep)
     records = {"gold": (run.gold_kspace, run.gold_image, None)}
     records.update(
         {k: (v.acquisition.kspace, v.image, v.acquisition) for k, v in run.estimators.items()}
@@ -388,11 +394,11 @@ def write_exports(run: RunResult, folder: Path, *, ismrmrd: bool, nifti: bool) -
                 spoke_times_s=prep.spoke_times_s,
                 rotation_hat=identity if acq is None else acq.rotation_hat,
                 translation_hat_mm=np.zeros((n, 3)) if acq is None else acq.translation_hat_mm,
-                n=sc.image.n,
-                fov_mm=sc.image.fov_mm,
-                oversampling=sc.acquisition.oversampling,
-                tr_ms=sc.acquisition.tr_ms,
-                ordering=sc.acquisition.ordering,
+                n=prep.n,
+                fov_mm=prep.fov_mm,
+                oversampling=trajectory.oversampling,
+                tr_ms=prep.info.tr_ms,
+                ordering=trajectory.ordering,
                 label=label,
             )
     if nifti:
@@ -400,7 +406,7 @@ def write_exports(run: RunResult, folder: Path, *, ismrmrd: bool, nifti: bool) -
 
         (folder / "nifti").mkdir()
         for label, (_, image, _) in records.items():
-            write_nifti(folder / "nifti", label, image, fov_mm=sc.image.fov_mm)
+            write_nifti(folder / "nifti", label, image, fov_mm=prep.fov_mm)
 
 
 def read_results_h5(path: str | Path) -> dict[str, Any]:

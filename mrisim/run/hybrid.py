@@ -9,12 +9,13 @@ coordinates, in-plane shift by its phase, the density weights recomputed for
 the moved spokes (:mod:`mrisim.recon.spoke_correction`). Residual through-plane
 motion cannot be corrected this way and is reported.
 
-Optionally (``retrospective.reacquire``) the scan goes on after its last
+Optionally (:attr:`HybridOptions.reacquire`) the scan goes on after its last
 spoke: the spokes whose residual, estimated from the samples that have
 arrived by then, exceeds a threshold are recorded again (the worst first, at
 most ``max_spokes``, in their original order), one TR apart, with the same
-estimator still running prospectively; each new recording replaces the old
-one and gets fresh thermal noise. The pass then re-estimates every spoke from
+estimator still running prospectively (the scanner's one recording,
+:meth:`mrisim.scanner.scanner.Scanner.record`); each new recording replaces
+the old one and gets fresh thermal noise. The pass then re-estimates every spoke from
 all samples, the reacquisition's included.
 """
 
@@ -31,6 +32,7 @@ from mrisim.estimators.contract import Estimator, check_pose
 from mrisim.estimators.feed import ARRIVAL_TOL_S
 from mrisim.estimators.smoothing import smooth_static_fits
 from mrisim.geometry.pose import RigidMotion
+from mrisim.recon.coil_combination import CoilCombiner
 from mrisim.recon.nufft import Reconstructor
 from mrisim.recon.spoke_correction import (
     ResidualMotion,
@@ -41,13 +43,12 @@ from mrisim.recon.spoke_correction import (
 from mrisim.run.metrics import HybridMetrics, nrmse, pose_errors, ssim, summary
 from mrisim.scanner.noise import ThermalNoise
 from mrisim.scanner.prospective import AcquisitionResult, ProspectiveScan
-from mrisim.scanner.receive import ReceiveChain
-from mrisim.scanner.spoke_physics import SpokePhysics
-from mrisim.scenario import ReacquireConfig, RetrospectiveConfig
+from mrisim.scanner.scanner import Scanner
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = [
-    "RetrospectiveInputs",
+    "HybridOptions",
+    "ReacquireOptions",
     "HybridResult",
     "smooth_poses",
     "select_reacquisitions",
@@ -56,24 +57,41 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class RetrospectiveInputs:
-    """What the pass shares between the estimators of a run."""
+class ReacquireOptions:
+    """Which spokes are reacquired at the end of the scan.
 
-    config: RetrospectiveConfig
-    physics: SpokePhysics
-    kx: NDArray[np.float64]
-    ky: NDArray[np.float64]
-    spoke_times_s: NDArray[np.float64]
-    tr_s: float
-    motion: RigidMotion
-    setup: TrackerSetup
-    samples: Sequence[TrackerSample]
-    reconstructor: Reconstructor
-    receive: ReceiveChain
-    density: str
-    n: int
-    fov_mm: float
-    gold_image: NDArray
+    Attributes
+    ----------
+    threshold_deg, threshold_mm : float or None
+        A spoke is over when its residual rotation (deg) or translation (mm)
+        exceeds one of these (None: that part is not looked at; not both None).
+    max_spokes : int
+        At most this many spokes, the worst first.
+    """
+
+    threshold_deg: float | None
+    threshold_mm: float | None
+    max_spokes: int
+
+
+@dataclass(frozen=True)
+class HybridOptions:
+    """How the pass re-estimates the poses, and whether it reacquires.
+
+    Attributes
+    ----------
+    smoother : {"estimator", "generic", "truth"}
+        The estimator's own ``smooth`` where it has one (else the generic
+        default), the generic default for all, or the true poses.
+    generic_half_window_ms : float
+        Half-width of the generic smoother's local fit (ms).
+    reacquire : ReacquireOptions or None
+        Reacquire the worst spokes; None: no reacquisition.
+    """
+
+    smoother: str = "estimator"
+    generic_half_window_ms: float = 50.0
+    reacquire: ReacquireOptions | None = None
 
 
 @dataclass(frozen=True)
@@ -164,28 +182,28 @@ def smooth_poses(
     samples: Sequence[TrackerSample],
     times_s: ArrayLike,
     *,
-    config: RetrospectiveConfig,
+    options: HybridOptions,
     label: str,
     truth: RigidMotion | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
     """Non-causal poses at ``times_s``: rotations (n, 3, 3), translations (n, 3), which smoother.
 
-    The estimator's ``smooth`` when it has one and ``config.smoother`` is
+    The estimator's ``smooth`` when it has one and ``options.smoother`` is
     ``"estimator"``; the true poses (``truth``) for ``"truth"``; otherwise
-    the generic default with ``config.generic_half_window_ms``. Every pose is
-    checked (:func:`~mrisim.scanner.prospective.check_pose`).
+    the generic default with ``options.generic_half_window_ms``. Every pose is
+    checked (:func:`~mrisim.estimators.contract.check_pose`).
     """
     times = np.asarray(times_s, dtype=np.float64).reshape(-1)
-    if config.smoother == "truth":
+    if options.smoother == "truth":
         if truth is None:
             raise ValueError(f"{label}: smoother 'truth' needs the true motion")
         rot, trans = truth.rotations_translations(times)
         return rot, trans, "truth"
     own = getattr(estimator, "smooth", None)
-    if config.smoother == "estimator" and callable(own):
+    if options.smoother == "estimator" and callable(own):
         poses, source = list(own(setup, samples, times)), "estimator"
     else:
-        half = config.generic_half_window_ms / 1e3
+        half = options.generic_half_window_ms / 1e3
         poses, source = smooth_static_fits(setup, samples, times, half_window_s=half), "generic"
     if len(poses) != times.size:
         raise ValueError(f"{label}: smooth returned {len(poses)} poses for {times.size} times")
@@ -196,7 +214,9 @@ def smooth_poses(
     return rot, trans, source
 
 
-def select_reacquisitions(residual: ResidualMotion, config: ReacquireConfig) -> NDArray[np.int64]:
+def select_reacquisitions(
+    residual: ResidualMotion, options: ReacquireOptions
+) -> NDArray[np.int64]:
     """Spokes whose residual exceeds a threshold: the worst ``max_spokes``, in index order.
 
     A spoke is over when its residual rotation exceeds ``threshold_deg`` or
@@ -204,22 +224,29 @@ def select_reacquisitions(residual: ResidualMotion, config: ReacquireConfig) -> 
     of residual to threshold.
     """
     ratios = []
-    if config.threshold_deg is not None:
-        ratios.append(residual.rotation_deg / config.threshold_deg)
-    if config.threshold_mm is not None:
-        ratios.append(residual.translation_mm / config.threshold_mm)
+    if options.threshold_deg is not None:
+        ratios.append(residual.rotation_deg / options.threshold_deg)
+    if options.threshold_mm is not None:
+        ratios.append(residual.translation_mm / options.threshold_mm)
     worst = np.max(ratios, axis=0)
     over = np.flatnonzero(worst > 1.0)
     order = over[np.argsort(-worst[over], kind="stable")]
-    return np.sort(order[: config.max_spokes]).astype(np.int64)
+    return np.sort(order[: options.max_spokes]).astype(np.int64)
 
 
 def hybrid_pass(
-    inputs: RetrospectiveInputs,
+    options: HybridOptions,
+    scanner: Scanner,
     scan: ProspectiveScan,
     acquisition: AcquisitionResult,
     estimator: Estimator,
     *,
+    setup: TrackerSetup,
+    samples: Sequence[TrackerSample],
+    truth: RigidMotion,
+    reconstructor: Reconstructor,
+    combiner: CoilCombiner,
+    gold_image: NDArray,
     noise: ThermalNoise | None,
     noise_index: int,
 ) -> HybridResult:
@@ -227,8 +254,11 @@ def hybrid_pass(
 
     Parameters
     ----------
-    inputs : RetrospectiveInputs
-        What the run's estimators share.
+    options : HybridOptions
+        Smoother and reacquisition.
+    scanner : Scanner
+        The run's scanner: its spokes, signal model and receive chain; the
+        reacquired spokes are recorded by it, ``scanner.tr_s`` apart.
     scan : ProspectiveScan
         The estimator's scan, after its last spoke (reacquisition continues it).
     acquisition : AcquisitionResult
@@ -236,45 +266,55 @@ def hybrid_pass(
         k-space with its thermal noise).
     estimator : Estimator
         Whose ``smooth`` re-estimates the poses.
+    setup : TrackerSetup
+        The tracker's reference geometry, noise and timing.
+    samples : sequence of TrackerSample
+        Every tracker sample, those after the last spoke included.
+    truth : RigidMotion
+        The true motion (for the ``truth`` smoother, the reacquired spokes and the scores).
+    reconstructor : Reconstructor
+        The run's reconstructor of the nominal spokes (its method, density and grid).
+    combiner : CoilCombiner
+        How the run combines its coils.
+    gold_image : ndarray
+        The gold standard the hybrid image is scored against.
     noise : ThermalNoise or None
         Thermal noise of the reacquired spokes (their own stream).
     noise_index : int
         The estimator's noise realisation.
     """
     start = time.perf_counter()
-    cfg = inputs.config
     label = acquisition.label
-    chain = inputs.receive
+    tr_s = float(scanner.tr_s)  # type: ignore[arg-type]
     applied_r = acquisition.rotation_hat.copy()
     applied_d = acquisition.translation_hat_mm.copy()
-    times = inputs.spoke_times_s.copy()
+    times = scanner.spoke_times_s.copy()
     data = np.array(acquisition.kspace, dtype=np.complex128, copy=True)
     reacquired = np.zeros(0, dtype=np.int64)
     reacquisition = None
     smooth_ms = scanner_ms = 0.0
-    if cfg.reacquire is not None:
+    smooth = {"options": options, "label": label, "truth": truth}
+    if options.reacquire is not None:
         t_end = float(times[-1])
-        arrived = [s for s in inputs.samples if s.arrival_s <= t_end + ARRIVAL_TOL_S]
+        arrived = [s for s in samples if s.arrival_s <= t_end + ARRIVAL_TOL_S]
         t0 = time.perf_counter()
-        r_dec, d_dec, _ = smooth_poses(
-            estimator, inputs.setup, arrived, times, config=cfg, label=label, truth=inputs.motion
-        )
+        r_dec, d_dec, _ = smooth_poses(estimator, setup, arrived, times, **smooth)
         smooth_ms += (time.perf_counter() - t0) * 1e3
-        decision = residual_motion(inputs.physics, applied_r, applied_d, r_dec, d_dec)
-        reacquired = select_reacquisitions(decision, cfg.reacquire)
+        decision = residual_motion(scanner.physics, applied_r, applied_d, r_dec, d_dec)
+        reacquired = select_reacquisitions(decision, options.reacquire)
         if reacquired.size:
             t_scan = time.perf_counter()
-            new_times = t_end + inputs.tr_s * np.arange(1, reacquired.size + 1)
-            true_r, true_d = inputs.motion.rotations_translations(new_times)
-            reacquisition = scan.record(
-                inputs.kx[reacquired], inputs.ky[reacquired], new_times, true_r, true_d
+            new_times = t_end + tr_s * np.arange(1, reacquired.size + 1)
+            true_r, true_d = truth.rotations_translations(new_times)
+            reacquisition = scanner.record(
+                scan, true_r, true_d, spokes=reacquired, times_s=new_times
             )
-            fresh = chain.add_noise(
+            fresh = scanner.receive.add_noise(
                 reacquisition.kspace,
                 noise,
                 noise_index,
                 stream=1,
-                n_slots=cfg.reacquire.max_spokes,
+                n_slots=options.reacquire.max_spokes,
             )
             data[..., reacquired, :] = fresh
             applied_r[reacquired] = reacquisition.rotation_hat
@@ -282,45 +322,21 @@ def hybrid_pass(
             times[reacquired] = new_times
             scanner_ms = (time.perf_counter() - t_scan) * 1e3
     t0 = time.perf_counter()
-    rot, trans, source = smooth_poses(
-        estimator, inputs.setup, inputs.samples, times, config=cfg, label=label, truth=inputs.motion
-    )
+    rot, trans, source = smooth_poses(estimator, setup, samples, times, **smooth)
     smooth_ms += (time.perf_counter() - t0) * 1e3
-    residual = residual_motion(inputs.physics, applied_r, applied_d, rot, trans)
-    kx_m, ky_m, corrected = move_spokes(inputs.kx, inputs.ky, data, residual)
-    recon = inputs.reconstructor
-    weights = moved_density(
-        inputs.kx,
-        inputs.ky,
-        kx_m,
-        ky_m,
-        recon.weights,
-        method=inputs.density,
-        n=inputs.n,
-        fov_mm=inputs.fov_mm,
+    residual = residual_motion(scanner.physics, applied_r, applied_d, rot, trans)
+    image, kx_m, ky_m, weights = _corrected_image(
+        scanner, data, residual, reconstructor, combiner
     )
-    moved = Reconstructor(
-        kx_m,
-        ky_m,
-        n=inputs.n,
-        fov_mm=inputs.fov_mm,
-        method=recon.method,  # type: ignore[arg-type]
-        cg_iterations=recon.cg_iterations,
-        cg_tol=recon.cg_tol,
-        cg_weighted=recon.cg_weighted,
-        eps=recon.operator.eps,
-        weights=weights,
-    )
-    image = chain.reconstruct(moved, corrected)
     pass_ms = (
         time.perf_counter() - start
     ) * 1e3 - scanner_ms  # the scanner's time is not the pass's
-    true_r, true_d = inputs.motion.rotations_translations(times)
+    true_r, true_d = truth.rotations_translations(times)
     rot_err, trans_err = pose_errors(rot, trans, true_r, true_d)
     return HybridResult(
         image=image,
-        nrmse=nrmse(image, inputs.gold_image),
-        ssim=ssim(image, inputs.gold_image),
+        nrmse=nrmse(image, gold_image),
+        ssim=ssim(image, gold_image),
         rotations=rot,
         translations_mm=trans,
         applied_rotations=applied_r,
@@ -334,8 +350,43 @@ def hybrid_pass(
         reacquisition=reacquisition,
         rot_err_deg=rot_err,
         trans_err_mm=trans_err,
-        added_scan_time_s=float(reacquired.size * inputs.tr_s),
+        added_scan_time_s=float(reacquired.size * tr_s),
         smooth_ms=smooth_ms,
         pass_ms=pass_ms,
         smoother=source,
     )
+
+
+def _corrected_image(
+    scanner: Scanner,
+    data: NDArray[np.complex128],
+    residual: ResidualMotion,
+    reconstructor: Reconstructor,
+    combiner: CoilCombiner,
+) -> tuple[NDArray, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The image of the spokes moved by their residual: image, moved kx, ky, their weights."""
+    kx_m, ky_m, corrected = move_spokes(scanner.kx, scanner.ky, data, residual)
+    n, fov_mm = reconstructor.operator.n, reconstructor.operator.fov_mm
+    weights = moved_density(
+        scanner.kx,
+        scanner.ky,
+        kx_m,
+        ky_m,
+        reconstructor.weights,
+        method=reconstructor.density,
+        n=n,
+        fov_mm=fov_mm,
+    )
+    moved = Reconstructor(
+        kx_m,
+        ky_m,
+        n=n,
+        fov_mm=fov_mm,
+        method=reconstructor.method,  # type: ignore[arg-type]
+        cg_iterations=reconstructor.cg_iterations,
+        cg_tol=reconstructor.cg_tol,
+        cg_weighted=reconstructor.cg_weighted,
+        eps=reconstructor.operator.eps,
+        weights=weights,
+    )
+    return combiner.reconstruct(moved, corrected), kx_m, ky_m, weights

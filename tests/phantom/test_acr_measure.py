@@ -13,7 +13,7 @@ import pytest
 
 from mrisim.geometry.pose import Pose
 from mrisim.phantom.acr_measure import main, slice_position, slice_thickness
-from mrisim.run.simulation import prepare
+from mrisim.run.builder import prepare
 from mrisim.scenario import parse_scenario
 
 
@@ -58,7 +58,7 @@ def test_command_line_measures_a_results_file(tmp_path, capsys):
     import json
 
     from mrisim.run.folder import write_results_h5
-    from mrisim.run.simulation import run_scenario
+    from mrisim.run.builder import run_scenario
 
     scenario = parse_scenario(
         {

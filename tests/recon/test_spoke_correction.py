@@ -17,7 +17,7 @@ from mrisim.recon.spoke_correction import (
     residual_motion,
     spoke_angles_rad,
 )
-from mrisim.run.simulation import run_scenario
+from mrisim.run.builder import run_scenario
 from mrisim.scanner.spoke_physics import PlanarPhysics, rotation_about_z
 from mrisim.scanner.trajectory import RadialTrajectory
 from mrisim.scenario import parse_scenario

@@ -9,7 +9,7 @@ import pytest
 
 from mrisim.cli import main
 from mrisim.phantom.phantom2d import load_phantom
-from mrisim.run.simulation import build_physics, prepare, run_scenario
+from mrisim.run.builder import build_physics, prepare, run_scenario
 from mrisim.scanner.slice_physics import SlicePhysics
 from mrisim.scanner.spoke_physics import PlanarPhysics
 from mrisim.scenario import parse_scenario

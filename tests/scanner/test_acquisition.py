@@ -4,7 +4,7 @@ import numpy as np
 from scipy.special import j1
 
 from mrisim.geometry.pose import Pose
-from mrisim.scanner.prospective import acquire
+from mrisim.scanner.scanner import acquire
 from mrisim.scanner.spoke_physics import PlanarPhysics
 
 A_MM, B_MM, ALPHA_RAD, CENTRE_MM = 6.0, 3.0, 0.4, np.array([4.0, -2.0])
@@ -79,7 +79,7 @@ def test_perfect_correction_gives_motion_free_spoke_exactly():
 
 
 def test_oracle_acquisition_is_the_gold_standard_bit_for_bit(small_scenario):
-    from mrisim.run.simulation import run_scenario
+    from mrisim.run.builder import run_scenario
     from mrisim.scenario import parse_scenario
 
     small_scenario["estimators"] = ["oracle", "none"]
@@ -108,7 +108,7 @@ class _ZeroesMissing:
 
 
 def test_an_estimator_cannot_change_what_the_next_one_sees(small_scenario):
-    from mrisim.run.simulation import prepare
+    from mrisim.run.builder import prepare
 
     small_scenario["tracker"]["dropout_probability"] = 0.1
     from mrisim.scenario import parse_scenario

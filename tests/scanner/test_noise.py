@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mrisim.run.metrics import nrmse
-from mrisim.run.simulation import run_scenario
+from mrisim.run.builder import run_scenario
 from mrisim.scanner.noise import ThermalNoise, element_correlation, signal_mask
 from mrisim.scenario import parse_scenario
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mrisim.errors import MrisimInputError
-from mrisim.run.simulation import check_scenario
+from mrisim.run.builder import check_scenario
 from mrisim.scenario import load_scenario, parse_scenario
 from mrisim.tracker.presets import TrackerPreset, list_presets, load_preset
 

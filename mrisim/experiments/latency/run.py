@@ -48,7 +48,7 @@ from mrisim.motion.model import build_motion, check_reach
 from mrisim.output import atomic_output_dir, check_output_dir
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors
-from mrisim.run.simulation import run_scenario
+from mrisim.run.builder import run_scenario
 from mrisim.scenario import parse_scenario
 from mrisim.tracker.model import simulate_tracking
 

@@ -125,7 +125,7 @@ def study_points(spec: RobustnessSpec) -> tuple[list[Point], dict[str, Scenario]
 
 def _run_point(scenario_data: dict[str, Any], base_dir: str, source: str) -> dict[str, dict]:
     """Worker: one scenario -> each estimator's metrics row."""
-    from mrisim.run.simulation import run_scenario
+    from mrisim.run.builder import run_scenario
 
     scenario = parse_scenario(scenario_data, source=source, base_dir=Path(base_dir))
     run = run_scenario(scenario, progress=False)

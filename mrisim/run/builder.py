@@ -1,0 +1,367 @@
+"""The one place that builds a run from a scenario.
+
+:func:`prepare` turns a :class:`~mrisim.scenario.Scenario` into the plain
+objects of a run (:class:`~mrisim.run.simulation.RunInputs`): phantom,
+motion, tracker samples, the :class:`~mrisim.scanner.scanner.Scanner`
+(trajectory, signal model, receive chain), reconstructor, coil combiner,
+estimators and the hybrid pass's options; :func:`check_scenario` is
+everything ``run`` (and ``validate``) rejects; :func:`run_scenario` checks,
+prepares and runs (:func:`mrisim.run.simulation.simulate`). Nothing else in
+the package outside the experiment specs reads scenario models.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from mrisim.errors import MrisimInputError
+from mrisim.estimators import Estimator, build_estimator
+from mrisim.estimators.registry import params_model
+from mrisim.motion.model import Motion, build_motion, check_reach
+from mrisim.phantom.phantom2d import Phantom, load_phantom
+from mrisim.phantom.phantom3d import Phantom3D
+from mrisim.phantom.slice_profile import SliceProfile
+from mrisim.recon.coil_combination import CoilCombiner
+from mrisim.recon.nufft import Reconstructor
+from mrisim.run.hybrid import HybridOptions, ReacquireOptions
+from mrisim.run.resources import RunSize, check_resources, run_size
+from mrisim.run.simulation import EstimatorEntry, RunInfo, RunInputs, RunResult, simulate
+from mrisim.scanner.coils import CoilArray, birdcage_array
+from mrisim.scanner.receive import ReceiveChain, build_receive_chain
+from mrisim.scanner.scanner import Scanner
+from mrisim.scanner.slice_physics import MotionFreeSlice, SlicePhysics
+from mrisim.scanner.spoke_physics import PlanarPhysics, SpokePhysics
+from mrisim.scanner.trajectory import RadialTrajectory
+from mrisim.scenario import AcquisitionConfig, RetrospectiveConfig, Scenario, load_scenario
+from mrisim.tracker.model import simulate_tracking
+from mrisim.tracker.samples import TrackerSample
+
+__all__ = [
+    "RunResult",
+    "build_estimators",
+    "build_physics",
+    "check_scenario",
+    "hybrid_options",
+    "load_scenario",
+    "prepare",
+    "run_scenario",
+]
+
+
+def prepare(scenario: Scenario) -> RunInputs:
+    """Build the phantom, scanner, truth, tracker samples, reconstructor and estimators.
+
+    The run's :class:`numpy.random.Generator` is seeded from ``scenario.seed``;
+    the motion draws from it first, then the tracker, then the receive chain
+    (the noise seed, with noise), then the samples after the scan (with
+    reacquisition), so the same seed gives the same numbers.
+    """
+    rng = np.random.default_rng(scenario.seed)
+    acq = scenario.acquisition
+    phantom = _load_phantom(scenario)
+    trajectory = RadialTrajectory(
+        n_spokes=acq.n_spokes,
+        n=scenario.image.n,
+        fov_mm=scenario.image.fov_mm,
+        oversampling=acq.oversampling,
+        ordering=acq.ordering,
+        tiny_golden_n=acq.tiny_golden_n,
+    )
+    kx, ky = trajectory.kspace_nominal()
+    spoke_times_s = np.arange(acq.n_spokes) * acq.tr_ms / 1e3
+    motion = _build_motion(scenario, rng)
+    rot, d = motion.rotations_translations(spoke_times_s)
+    setup, samples = simulate_tracking(
+        motion, scenario.tracker.to_config(acq.tr_ms), scenario.duration_s, rng
+    )
+    recon = Reconstructor(
+        kx,
+        ky,
+        n=scenario.image.n,
+        fov_mm=scenario.image.fov_mm,
+        method=scenario.recon.method,
+        density=scenario.recon.density,
+        cg_iterations=scenario.recon.cg_iterations,
+    )
+    receive = _receive_chain(acq, rng)
+    combiner = CoilCombiner.for_receive(
+        receive,
+        method=scenario.recon.coil_combination,
+        n=scenario.image.n,
+        fov_mm=scenario.image.fov_mm,
+    )
+    scanner = Scanner(
+        build_physics(scenario, phantom),
+        kx,
+        ky,
+        spoke_times_s,
+        receive,
+        tr_s=acq.tr_ms / 1e3,
+        trajectory=trajectory,
+    )
+    return RunInputs(
+        info=_run_info(scenario),
+        phantom=phantom,
+        scanner=scanner,
+        motion=motion,
+        true_rotations=rot,
+        true_translations_mm=d,
+        setup=setup,
+        samples=samples,
+        reconstructor=recon,
+        combiner=combiner,
+        estimators=_estimator_entries(scenario, motion),
+        hybrid=hybrid_options(scenario.retrospective),
+        extra_samples=_reacquisition_samples(scenario, motion, rng),
+    )
+
+
+def _run_info(scenario: Scenario) -> RunInfo:
+    acq = scenario.acquisition
+    return RunInfo(
+        name=scenario.name,
+        seed=scenario.seed,
+        resolved_yaml=scenario.resolved_yaml(),
+        input_files=scenario.input_files(),
+        tr_ms=acq.tr_ms,
+        snr=acq.snr,
+        noise_sigma=acq.noise_sigma,
+        ismrmrd=scenario.output.ismrmrd,
+        nifti=scenario.output.nifti,
+    )
+
+
+def _receive_chain(acq: AcquisitionConfig, rng: np.random.Generator) -> ReceiveChain:
+    """The receive chain ``acquisition.coils`` and its noise keys ask for."""
+    cfg = acq.coils
+    coils: CoilArray | None = None
+    if cfg is not None and cfg.model != "uniform":
+        coils = birdcage_array(
+            count=cfg.count,
+            radius_mm=cfg.radius_mm,
+            fit_radius_mm=cfg.fit_radius_mm,
+            harmonics=cfg.harmonics,
+            period_mm=cfg.period_mm,
+            angle_offset_rad=math.radians(cfg.angle_offset_deg),
+        )
+    return build_receive_chain(
+        coils,
+        noise_correlation=0.0 if cfg is None else cfg.noise_correlation,
+        has_noise=acq.has_noise,
+        noise_pairing=acq.noise_pairing,
+        rng=rng,
+    )
+
+
+def hybrid_options(config: RetrospectiveConfig) -> HybridOptions | None:
+    """The hybrid pass's options of ``retrospective`` (None when it is not enabled)."""
+    if not config.enabled:
+        return None
+    reacquire = config.reacquire
+    return HybridOptions(
+        smoother=config.smoother,
+        generic_half_window_ms=config.generic_half_window_ms,
+        reacquire=None
+        if reacquire is None
+        else ReacquireOptions(
+            threshold_deg=reacquire.threshold_deg,
+            threshold_mm=reacquire.threshold_mm,
+            max_spokes=reacquire.max_spokes,
+        ),
+    )
+
+
+def _estimator_entries(scenario: Scenario, truth: Motion) -> tuple[EstimatorEntry, ...]:
+    """The scenario's estimators, in order, each built when the run comes to it."""
+    source = scenario.source or "<scenario>"
+    return tuple(
+        EstimatorEntry(
+            spec.label,
+            spec.kind,
+            partial(
+                build_estimator,
+                spec,
+                truth=truth,
+                where=f"{source}: estimators[{i}]",
+                search_dir=scenario.base_dir,
+            ),
+        )
+        for i, spec in enumerate(scenario.estimators)
+    )
+
+
+def build_physics(scenario: Scenario, phantom: Phantom | Phantom3D) -> SpokePhysics:
+    """The scenario's signal model (``acquisition.physics``) for its phantom.
+
+    ``slice`` (the default for a 3D phantom) is :class:`~mrisim.scanner.slice_physics.SlicePhysics`
+    with the scenario's slice thickness, position and profile; ``planar`` (the
+    default for a 2D phantom) is :class:`~mrisim.scanner.spoke_physics.PlanarPhysics` of the
+    2D phantom, or of the motion-free slice of a 3D one. The slice keys are
+    not used by planar physics of a 2D phantom.
+
+    Raises
+    ------
+    MrisimInputError
+        Slice physics with a 2D phantom, an unknown named slice, or a slice
+        outside the phantom; the message names the file and field.
+    """
+    source = scenario.source or "<scenario>"
+    acq = scenario.acquisition
+    is_3d = isinstance(phantom, Phantom3D)
+    kind = acq.physics or ("slice" if is_3d else "planar")
+    if not is_3d:
+        if kind == "slice":
+            raise MrisimInputError(
+                f"{source}: acquisition.physics: slice physics needs a 3D phantom, and "
+                f"{phantom.name!r} is 2D; allowed: planar, or a 3D phantom (phantom: acr)"
+            )
+        return PlanarPhysics(phantom)
+    try:
+        z0 = phantom.slice_position_mm(acq.slice_position)
+    except ValueError as exc:
+        raise MrisimInputError(f"{source}: acquisition.slice_position: {exc}") from None
+    z_lo, z_hi = phantom.z_range_mm
+    if not z_lo < z0 < z_hi:
+        raise MrisimInputError(
+            f"{source}: acquisition.slice_position: z = {z0:g} mm is outside the phantom "
+            f"{phantom.name!r} (z from {z_lo:g} to {z_hi:g} mm)"
+        )
+    profile = SliceProfile(
+        kind=acq.slice_profile,
+        thickness_mm=acq.slice_thickness_mm,
+        time_bandwidth=acq.slice_time_bandwidth,
+    )
+    physics = SlicePhysics(phantom, profile, z0)
+    return physics if kind == "slice" else PlanarPhysics(MotionFreeSlice(physics))
+
+
+def _reacquisition_samples(
+    scenario: Scenario, motion: Motion, rng: np.random.Generator
+) -> list[TrackerSample]:
+    """Tracker samples after the last spoke, as long as reacquisition may go on (else none).
+
+    Drawn last from the run's Generator, so that the scan's own motion,
+    samples and noise are those of the same scenario without reacquisition.
+    """
+    reacquire = scenario.retrospective.reacquire
+    if reacquire is None:
+        return []
+    tr_s = scenario.acquisition.tr_ms / 1e3
+    longest_s = scenario.duration_s + reacquire.max_spokes * tr_s
+    _, samples = simulate_tracking(
+        motion, scenario.tracker.to_config(scenario.acquisition.tr_ms), longest_s, rng
+    )
+    return [s for s in samples if s.t_s > scenario.duration_s + 1e-9]
+
+
+def _load_phantom(scenario: Scenario) -> Phantom | Phantom3D:
+    """The scenario's phantom; errors name the scenario file and its ``phantom`` key."""
+    try:
+        return load_phantom(scenario.phantom_file())
+    except MrisimInputError as exc:
+        raise MrisimInputError(f"{scenario.source or '<scenario>'}: phantom: {exc}") from None
+
+
+def build_estimators(scenario: Scenario, truth: Motion) -> dict[str, Estimator]:
+    """Instantiate every estimator of the scenario, in order, keyed by label.
+
+    Raises
+    ------
+    MrisimInputError
+        For an unknown estimator or bad constructor keywords, naming the field.
+    """
+    source = scenario.source or "<scenario>"
+    return {
+        spec.label: build_estimator(
+            spec, truth=truth, where=f"{source}: estimators[{i}]", search_dir=scenario.base_dir
+        )
+        for i, spec in enumerate(scenario.estimators)
+    }
+
+
+def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> None:
+    """Everything ``run`` would reject, without simulating; :func:`run_scenario` calls it first.
+
+    The memory the run needs (and, given ``output_dir``, the disk space of its
+    results) is estimated against what the machine has (:mod:`mrisim.run.resources`).
+    The phantom is loaded, the signal model built (slice physics checked) and
+    the motion built (trace files read). Estimator
+    parameters were validated when the scenario was: an estimator with a
+    typed ``Params`` model accepts every valid instance, so only the
+    constructors of plain-keyword plug-ins (which may check their keywords
+    themselves, with a ValueError or TypeError) are called here; any other
+    exception from a constructor is the plug-in's own failure, recorded when
+    the run builds it.
+
+    Raises
+    ------
+    MrisimInputError
+        Naming the file and field at fault.
+    """
+    source = scenario.source or "<scenario>"
+    problem = check_resources(_run_size(scenario), where=source, output_dir=output_dir)
+    if problem is not None:
+        raise MrisimInputError(problem)
+    build_physics(scenario, _load_phantom(scenario))
+    motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
+    check_reach(motion, scenario.duration_s, where=f"{scenario.source or '<scenario>'}: motion")
+    for i, spec in enumerate(scenario.estimators):
+        if params_model(spec.kind, search_dir=scenario.base_dir) is None:
+            try:
+                build_estimator(
+                    spec,
+                    truth=motion,
+                    where=f"{source}: estimators[{i}]",
+                    search_dir=scenario.base_dir,
+                )
+            except MrisimInputError:
+                raise
+            except Exception:  # noqa: S110 - a broken plug-in fails in the run, costing only itself
+                pass
+
+
+def _run_size(scenario: Scenario) -> RunSize:
+    """The dimensions of a run, for :func:`mrisim.run.resources.check_resources`."""
+    acq = scenario.acquisition
+    config = scenario.tracker.to_config(acq.tr_ms)
+    n_samples = int(scenario.duration_s / config.period_s) + 1
+    n_rows = 3 * (config.points_mm.shape[1] + config.vectors.shape[1])
+    return run_size(
+        n=scenario.image.n,
+        n_spokes=acq.n_spokes,
+        n_readout=acq.oversampling * scenario.image.n,
+        n_estimators=len(scenario.estimators),
+        n_samples=n_samples,
+        n_rows=n_rows,
+    )
+
+
+def _build_motion(scenario: Scenario, rng: np.random.Generator) -> Motion:
+    source = scenario.source or "<scenario>"
+    return build_motion(
+        scenario.motion,
+        duration_s=max(scenario.duration_s, scenario.acquisition.tr_ms / 1e3),
+        rng=rng,
+        base_dir=scenario.base_dir,
+        where=f"{source}: motion",
+    )
+
+
+def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
+    """Simulate every estimator of a scenario and score it against the gold standard.
+
+    :func:`check_scenario`, :func:`prepare`, then
+    :func:`mrisim.run.simulation.simulate` (failed estimators, coils, noise
+    and the hybrid pass are described there).
+
+    Raises
+    ------
+    MrisimInputError
+        Whatever :func:`check_scenario` rejects, before anything is simulated.
+    """
+    check_scenario(scenario)
+    return simulate(prepare(scenario), progress=progress)
