@@ -38,8 +38,8 @@ import numpy as np  # noqa: E402
 
 from mrisim.recon.nufft import Reconstructor  # noqa: E402
 from mrisim.recon.spoke_correction import move_spokes, moved_density, residual_motion  # noqa: E402
-from mrisim.run.hybrid import smooth_poses  # noqa: E402
-from mrisim.run.builder import build_estimators, prepare  # noqa: E402
+from mrisim.run.builder import build_estimators, hybrid_options, prepare  # noqa: E402
+from mrisim.run.hybrid import HybridOptions, smooth_poses  # noqa: E402
 from mrisim.scanner.scanner import acquire  # noqa: E402
 from mrisim.scenario import load_scenario, parse_scenario  # noqa: E402
 
@@ -76,14 +76,14 @@ def one_run(path: Path, spokes: int | None) -> dict[str, float]:
         acquire(prep.physics, *args, static, prep.setup, prep.samples, label="s", coils=chain.coils)
         out[f"acquire:{chain.n_coils} coils"] = (time.perf_counter() - t) * 1e3 / n
     recon = prep.reconstructor
-    retro = scenario.retrospective
+    retro = hybrid_options(scenario.retrospective) or HybridOptions()
     for label, est in estimators.items():
         acq = acquire(
             prep.physics, *args, est, prep.setup, prep.samples, label=label, coils=chain.coils
         )
         t0 = time.perf_counter()
         rot, trans, _ = smooth_poses(
-            est, prep.setup, prep.samples, prep.spoke_times_s, config=retro, label=label
+            est, prep.setup, prep.samples, prep.spoke_times_s, options=retro, label=label
         )
         t1 = time.perf_counter()
         res = residual_motion(prep.physics, acq.rotation_hat, acq.translation_hat_mm, rot, trans)
@@ -103,7 +103,7 @@ def one_run(path: Path, spokes: int | None) -> dict[str, float]:
         moved = Reconstructor(
             kx_m, ky_m, n=scenario.image.n, fov_mm=scenario.image.fov_mm, weights=w
         )
-        chain.reconstruct(moved, data)
+        prep.combiner.reconstruct(moved, data)
         t4 = time.perf_counter()
         for phase, dt in (
             ("smooth", t1 - t0),

@@ -52,8 +52,8 @@ from mrisim.errors import MrisimInputError
 from mrisim.estimators.registry import label_of
 from mrisim.experiments.parallel import parallel_map
 from mrisim.output import check_writable_file
-from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
 from mrisim.run.builder import check_scenario, run_scenario
+from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
 from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [

@@ -111,9 +111,7 @@ class CoilCombiner:
         if chain.coils is None:
             return cls(correlation=chain.correlation)
         weights = sense_weights(chain.coils.maps(n, fov_mm), chain.correlation)
-        return cls(
-            coil_axis=True, method=method, weights=weights, correlation=chain.correlation
-        )
+        return cls(coil_axis=True, method=method, weights=weights, correlation=chain.correlation)
 
     def coil_images(
         self, reconstructor: Reconstructor, kspace: ArrayLike, *, adjoint: bool = False

@@ -27,9 +27,8 @@ from mrisim.experiments.study import load_study, run_study
 from mrisim.experiments.sweep import load_sweep, run_sweep
 from mrisim.output import check_output_dir, check_writable_file
 from mrisim.reproduce.readme import check_report_writable, write_results_readme
+from mrisim.run.builder import check_scenario, load_scenario, run_scenario
 from mrisim.run.folder import write_json, write_run
-from mrisim.run.builder import check_scenario, run_scenario
-from mrisim.scenario import load_scenario
 
 __all__ = ["regenerate"]
 

@@ -214,9 +214,7 @@ def smooth_poses(
     return rot, trans, source
 
 
-def select_reacquisitions(
-    residual: ResidualMotion, options: ReacquireOptions
-) -> NDArray[np.int64]:
+def select_reacquisitions(residual: ResidualMotion, options: ReacquireOptions) -> NDArray[np.int64]:
     """Spokes whose residual exceeds a threshold: the worst ``max_spokes``, in index order.
 
     A spoke is over when its residual rotation exceeds ``threshold_deg`` or
@@ -325,9 +323,7 @@ def hybrid_pass(
     rot, trans, source = smooth_poses(estimator, setup, samples, times, **smooth)
     smooth_ms += (time.perf_counter() - t0) * 1e3
     residual = residual_motion(scanner.physics, applied_r, applied_d, rot, trans)
-    image, kx_m, ky_m, weights = _corrected_image(
-        scanner, data, residual, reconstructor, combiner
-    )
+    image, kx_m, ky_m, weights = _corrected_image(scanner, data, residual, reconstructor, combiner)
     pass_ms = (
         time.perf_counter() - start
     ) * 1e3 - scanner_ms  # the scanner's time is not the pass's

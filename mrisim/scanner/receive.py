@@ -121,7 +121,9 @@ def build_receive_chain(
     """
     entropy = int(rng.integers(2**63)) if has_noise else None
     if coils is None:
-        return ReceiveChain(correlation=np.eye(1), noise_entropy=entropy, noise_pairing=noise_pairing)
+        return ReceiveChain(
+            correlation=np.eye(1), noise_entropy=entropy, noise_pairing=noise_pairing
+        )
     return ReceiveChain(
         coils=coils,
         correlation=element_correlation(coils.positions_mm, noise_correlation),

@@ -57,8 +57,8 @@ def test_bar_length_difference_follows_a_slice_offset(offset_mm):
 def test_command_line_measures_a_results_file(tmp_path, capsys):
     import json
 
-    from mrisim.run.folder import write_results_h5
     from mrisim.run.builder import run_scenario
+    from mrisim.run.folder import write_results_h5
 
     scenario = parse_scenario(
         {

@@ -13,8 +13,8 @@ import yaml
 from mrisim.cli import main
 from mrisim.errors import MrisimInputError
 from mrisim.experiments.sweep import load_sweep, run_sweep
-from mrisim.run.metrics import HYBRID_COLUMNS, EstimatorMetrics, metrics_table
 from mrisim.run.builder import run_scenario
+from mrisim.run.metrics import HYBRID_COLUMNS, EstimatorMetrics, metrics_table
 from mrisim.scenario import parse_scenario
 
 RECEIVE = {

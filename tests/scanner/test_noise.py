@@ -6,8 +6,8 @@ import copy
 import numpy as np
 import pytest
 
-from mrisim.run.metrics import nrmse
 from mrisim.run.builder import run_scenario
+from mrisim.run.metrics import nrmse
 from mrisim.scanner.noise import ThermalNoise, element_correlation, signal_mask
 from mrisim.scenario import parse_scenario
 
@@ -64,16 +64,16 @@ def test_measured_image_snr_is_the_requested_one(coils):
         changes["acquisition"]["coils"] = coils
     run = _run(changes)
     prep = run.inputs
-    chain, recon = prep.receive, prep.reconstructor
+    chain, combiner, recon = prep.receive, prep.combiner, prep.reconstructor
     noise = chain.thermal_noise(run.noise_sigma)
     mask = signal_mask(prep.phantom.image(64, 250.0))
-    reference = chain.reference_image(recon, run.gold_kspace)
+    reference = combiner.reference_image(recon, run.gold_kspace)
     shape = prep.kx.shape
     # Monte Carlo: the reconstructed noise of 12 realisations, measured in the signal region
     sq = []
     for index in range(12):
         n = noise.realisation(index, shape)
-        image = chain.reference_image(recon, n[0] if chain.coils is None else n)
+        image = combiner.reference_image(recon, n[0] if chain.coils is None else n)
         sq.append(np.mean(image.real[mask] ** 2))
         sq.append(np.mean(image.imag[mask] ** 2))
     measured = np.mean(np.abs(reference[mask])) / np.sqrt(np.mean(sq))

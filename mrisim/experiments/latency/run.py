@@ -46,9 +46,9 @@ from mrisim.experiments.parallel import parallel_map, worker_count
 from mrisim.experiments.traces import tracker_samples
 from mrisim.motion.model import build_motion, check_reach
 from mrisim.output import atomic_output_dir, check_output_dir
+from mrisim.run.builder import run_scenario
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors
-from mrisim.run.builder import run_scenario
 from mrisim.scenario import parse_scenario
 from mrisim.tracker.model import simulate_tracking
 
