@@ -71,37 +71,29 @@ def prepare(scenario: Scenario) -> RunInputs:
         ordering=acq.ordering,
         tiny_golden_n=acq.tiny_golden_n,
     )
-    kx, ky = trajectory.kspace_nominal()
-    spoke_times_s = np.arange(acq.n_spokes) * acq.tr_ms / 1e3
     motion = _build_motion(scenario, rng)
-    rot, d = motion.rotations_translations(spoke_times_s)
     setup, samples = simulate_tracking(
         motion, scenario.tracker.to_config(acq.tr_ms), scenario.duration_s, rng
     )
+    receive = _receive_chain(acq, rng)
+    scanner = Scanner.radial(
+        trajectory, build_physics(scenario, phantom), tr_ms=acq.tr_ms, receive=receive
+    )
+    rot, d = motion.rotations_translations(scanner.spoke_times_s)
     recon = Reconstructor(
-        kx,
-        ky,
+        scanner.kx,
+        scanner.ky,
         n=scenario.image.n,
         fov_mm=scenario.image.fov_mm,
         method=scenario.recon.method,
         density=scenario.recon.density,
         cg_iterations=scenario.recon.cg_iterations,
     )
-    receive = _receive_chain(acq, rng)
     combiner = CoilCombiner.for_receive(
         receive,
         method=scenario.recon.coil_combination,
         n=scenario.image.n,
         fov_mm=scenario.image.fov_mm,
-    )
-    scanner = Scanner(
-        build_physics(scenario, phantom),
-        kx,
-        ky,
-        spoke_times_s,
-        receive,
-        tr_s=acq.tr_ms / 1e3,
-        trajectory=trajectory,
     )
     return RunInputs(
         info=_run_info(scenario),
