@@ -283,7 +283,9 @@ def hybrid_pass(
     """
     start = time.perf_counter()
     label = acquisition.label
-    tr_s = float(scanner.tr_s)  # type: ignore[arg-type]
+    if scanner.tr_s is None:
+        raise ValueError(f"{label}: the hybrid pass needs the scanner's TR (Scanner.tr_s)")
+    tr_s = scanner.tr_s
     applied_r = acquisition.rotation_hat.copy()
     applied_d = acquisition.translation_hat_mm.copy()
     times = scanner.spoke_times_s.copy()

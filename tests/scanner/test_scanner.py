@@ -7,9 +7,12 @@ import numpy as np
 import pytest
 
 from mrisim.geometry.pose import Pose
+from mrisim.phantom.phantom2d import load_phantom
 from mrisim.run.builder import prepare, run_scenario
 from mrisim.scanner.prospective import EstimatorFailed, ProspectiveScan
+from mrisim.scanner.receive import ReceiveChain
 from mrisim.scanner.scanner import Scanner
+from mrisim.scanner.spoke_physics import PlanarPhysics
 from mrisim.scanner.trajectory import RadialTrajectory
 from mrisim.scenario import parse_scenario
 
@@ -85,7 +88,8 @@ def _replayed_poses(estimator, setup, samples, times_s):
 
 def test_radial_scanner_has_the_trajectory_spokes_one_tr_apart():
     traj = RadialTrajectory(n_spokes=7, n=16, fov_mm=200.0, oversampling=2, ordering="golden")
-    scanner = Scanner.radial(traj, physics=None, tr_ms=4.0, receive=None)  # type: ignore[arg-type]
+    physics = PlanarPhysics(load_phantom("acr_slice1"))
+    scanner = Scanner.radial(traj, physics, tr_ms=4.0, receive=ReceiveChain())
     kx, ky = traj.kspace_nominal()
     np.testing.assert_array_equal(scanner.kx, kx)
     np.testing.assert_array_equal(scanner.ky, ky)
