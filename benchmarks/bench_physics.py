@@ -16,7 +16,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.recon.nufft import Reconstructor
 from mrisim.scanner.trajectory import RadialTrajectory, nyquist_spokes
 

@@ -43,7 +43,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 
 from mrisim.config import load_yaml  # noqa: E402
 from mrisim.geometry.pose import Pose  # noqa: E402
-from mrisim.phantom.phantom2d import load_phantom  # noqa: E402
+from mrisim.phantom.files import load_phantom  # noqa: E402
 from mrisim.phantom.shapes2d import Disk, DiskArray, Polygon, Rectangle  # noqa: E402
 from mrisim.phantom.shapes3d import Prism  # noqa: E402
 from mrisim.phantom.slice_profile import SliceProfile  # noqa: E402

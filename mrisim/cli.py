@@ -148,7 +148,7 @@ def _checked_output(args: argparse.Namespace, scenario: object) -> Path:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from mrisim.estimators.registry import BUILTINS, registered_names
-    from mrisim.phantom.phantom2d import list_phantoms
+    from mrisim.phantom.files import list_phantoms
 
     print("estimators:")
     names = registered_names()

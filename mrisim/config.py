@@ -4,9 +4,10 @@ one YAML loader, the one grid-value syntax and the one-line error format.
 Scenarios, sweeps, studies and phantoms are YAML files validated by pydantic
 models derived from :class:`StrictModel` (unknown keys are errors, models are
 immutable). :func:`load_yaml` is the only place that reads such a file, and
-:func:`validate_model` the only place that turns a pydantic
-:class:`~pydantic.ValidationError` into the one-line
-:class:`~mrisim.errors.MrisimInputError` the command line prints.
+:func:`format_validation_error` the only place that turns a pydantic
+:class:`~pydantic.ValidationError` into the one line of the
+:class:`~mrisim.errors.MrisimInputError` the command line prints
+(:func:`validate_model` validates a file's mapping with it).
 
 The YAML dialect is PyYAML's safe subset with two corrections to YAML 1.1:
 a mapping with a repeated key is an error (YAML 1.1 silently keeps the last),
@@ -16,7 +17,7 @@ and ``1e-4`` is a float as in YAML 1.2 (YAML 1.1 reads it as a string).
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Mapping
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -228,15 +229,73 @@ def _location(loc: tuple[Any, ...]) -> str:
     return text.replace(".[", "[")
 
 
-def format_validation_error(exc: ValidationError, source: str) -> str:
-    """One line: ``source: field.path: message`` for each error, joined by '; '."""
+def format_validation_error(
+    exc: ValidationError,
+    source: str,
+    *,
+    first_only: bool = False,
+    show_input: bool = False,
+    union_tags: Collection[str] = (),
+    tag_name: str = "type",
+    allowed_keys: Callable[[tuple[Any, ...]], str] | None = None,
+) -> str:
+    """One line for a :class:`~pydantic.ValidationError`: ``source: field.path: message``.
+
+    The only formatter of validation errors: every file kind's message comes
+    from here (:func:`validate_model`, the estimator parameters, the phantoms).
+
+    Parameters
+    ----------
+    exc : ValidationError
+        What pydantic raised.
+    source : str
+        The file (or the place), first in the message.
+    first_only : bool, keyword-only
+        Only the first error (an unknown key before any other: it usually
+        explains a "missing" one), then ``[and N more errors]``; default every
+        error, joined by ``'; '``.
+    show_input : bool, keyword-only
+        Append the offending value, `` (got VALUE)``, unless it is a mapping.
+    union_tags : collection of str, keyword-only
+        The tags of a discriminated union in the model: they are dropped from
+        the field path (``shapes[3].disk.radius_mm`` reads ``shapes[3].radius_mm``),
+        and an unknown or missing tag reads ``unknown TAG_NAME 'x'; allowed: ...``
+        or ``missing key 'type'; allowed: ...``.
+    tag_name : str, keyword-only
+        What a union tag names, for those messages (``"shape type"``).
+    allowed_keys : callable, keyword-only
+        Given an unknown key's location, the keys allowed there: the message
+        reads ``unknown key; allowed keys: ...``.
+    """
+    errors = exc.errors()
+    if first_only:
+        errors = sorted(errors, key=lambda e: e["type"] != "extra_forbidden")[:1]
     parts = []
-    for err in exc.errors():
-        msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        parts.append(f"{_location(err['loc']) or '(top level)'}: {msg}")
-    return f"{source}: " + "; ".join(parts)
+    for err in errors:
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in union_tags))
+        msg = _error_message(err, show_input=show_input, union_tags=union_tags, tag_name=tag_name)
+        if err["type"] == "extra_forbidden" and allowed_keys is not None:
+            msg += f"; allowed keys: {allowed_keys(tuple(err['loc']))}"
+        parts.append(f"{_location(loc) or '(top level)'}: {msg}")
+    more = len(exc.errors()) - len(errors)
+    tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
+    return f"{source}: " + "; ".join(parts) + tail
+
+
+def _error_message(
+    err: Any, *, show_input: bool, union_tags: Collection[str], tag_name: str
+) -> str:
+    """What one pydantic error says, without its location."""
+    if err["type"] == "extra_forbidden":
+        return "unknown key"
+    allowed = ", ".join(union_tags)
+    if union_tags and err["type"] == "union_tag_invalid":
+        return f"unknown {tag_name} {err['ctx']['tag']!r}; allowed: {allowed}"
+    if union_tags and err["type"] == "union_tag_not_found":
+        return f"missing key {err['ctx']['discriminator']}; allowed: {allowed}"
+    msg = err["msg"].removeprefix("Value error, ").removeprefix("Assertion failed, ")
+    got = err.get("input")
+    return f"{msg} (got {got!r})" if show_input and not isinstance(got, Mapping) else msg
 
 
 def require_unique(names: list[str], what: str, *, hint: str = "") -> None:

@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
 import yaml
 from pydantic import Field, StrictBool, field_validator, model_validator
 
@@ -27,20 +26,16 @@ from mrisim.config import (
     validate_model,
 )
 from mrisim.estimators.spec import EstimatorSpec
-from mrisim.motion.model import MotionComponent, ReplayMotion
-from mrisim.phantom.phantom2d import phantom_path
+from mrisim.motion.components import MotionComponent, ReplayMotion
+from mrisim.phantom.files import phantom_path
 from mrisim.phantom.slice_profile import ProfileKind
-from mrisim.tracker.model import TrackerConfig
-from mrisim.tracker.presets import apply_preset
-from mrisim.tracker.samples import default_points_mm, default_vectors, geometry_problem
-from mrisim.tracker.spec import CalibrationErrorSpec, check_realism, tracker_models
+from mrisim.tracker.spec import TrackerSpec
 
 __all__ = [
     "Scenario",
     "ImageConfig",
     "AcquisitionConfig",
     "ReconConfig",
-    "TrackerSpec",
     "OutputConfig",
     "CoilsConfig",
     "ReacquireConfig",
@@ -199,122 +194,6 @@ class RetrospectiveConfig(StrictModel):
         if self.reacquire is not None and not self.enabled:
             raise ValueError("reacquire needs enabled: true")
         return self
-
-
-class TrackerSpec(StrictModel):
-    """Tracker geometry, noise and timing as a scenario states them.
-
-    ``preset: NAME`` starts from ``trackers/NAME.yaml`` (:mod:`mrisim.tracker.presets`);
-    the block's other keys override the preset's. The keys after ``reference``
-    model a real tracker (:mod:`mrisim.tracker.spec`); all are off by default.
-    """
-
-    preset: str | None = Field(None, description="a tracker preset (trackers/NAME.yaml)")
-
-    points_mm: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
-        None,
-        max_length=1000,
-        description="marker points [x, y, z] (mm) at the reference pose; default 4 points",
-    )
-    vectors: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
-        None,
-        max_length=1000,
-        description="orientation-vector directions [x, y, z]; default the x and z axes",
-    )
-    vector_length: PositiveFloat = Field(
-        1.0, le=1e4, description="length the vectors are scaled to"
-    )
-    sigma_mm: NonNegativeFloat = Field(
-        0.1, le=1e3, description="noise sigma of each point coordinate (mm)"
-    )
-    sigma_vectors: NonNegativeFloat | None = Field(
-        None, le=1e3, description="noise sigma of each vector coordinate; default sigma_mm"
-    )
-    period_ms: PositiveFloat | None = Field(
-        None, le=1e6, description="sample period (ms); default one TR"
-    )
-    latency_ms: NonNegativeFloat | None = Field(
-        None, le=1e6, description="delivery delay (ms); default one TR"
-    )
-    dropout_probability: NonNegativeFloat = Field(0.0, lt=1, description="chance an entry is NaN")
-    reference: Literal["first_measurement", "geometry"] = "first_measurement"
-    noise_correlation_ms: NonNegativeFloat = Field(
-        0.0, description="correlation time of the autoregressive noise part (ms); 0 = white"
-    )
-    correlated_fraction: float | None = Field(
-        None, ge=0, le=1, description="share of the noise variance that is correlated; 0.5"
-    )
-    noise_anisotropy: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
-        (1.0, 1.0, 1.0), description="relative noise along the tracker's own x, y, z axes"
-    )
-    frame_rot_deg: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
-        (0.0, 0.0, 0.0), description="the tracker axes' orientation in the scanner frame (deg)"
-    )
-    outlier_probability: float = Field(
-        0.0, ge=0, lt=1, description="chance a point (or vector) of a sample is an outlier"
-    )
-    outlier_mm: NonNegativeFloat = Field(5.0, description="displacement of an outlying point")
-    outlier_vectors: NonNegativeFloat = Field(
-        0.0, description="displacement of an outlying vector (vector unit); 0 = none"
-    )
-    occlusion_rate_hz: NonNegativeFloat = Field(
-        0.0, description="occlusion bursts per second of visible time"
-    )
-    occlusion_ms: PositiveFloat = Field(200.0, description="mean length of a burst (ms)")
-    sample_jitter_ms: NonNegativeFloat = Field(
-        0.0, description="sigma of the sample times about k * period (ms)"
-    )
-    latency_jitter_ms: NonNegativeFloat = Field(0.0, description="sigma of the latency (ms)")
-    clock_offset_ms: FiniteFloat = Field(0.0, description="tracker clock minus scanner clock")
-    calibration_error: CalibrationErrorSpec = Field(
-        CalibrationErrorSpec(), description="tracker-to-scanner cross-calibration error"
-    )
-
-    @model_validator(mode="before")
-    @classmethod
-    def _expand_preset(cls, data: Any) -> Any:
-        return apply_preset(data)
-
-    @model_validator(mode="after")
-    def _realism_rules(self) -> TrackerSpec:
-        check_realism(self)
-        return self
-
-    @field_validator("vectors")
-    @classmethod
-    def _nonzero(cls, v: list | None) -> list | None:
-        if v is not None and any(np.linalg.norm(x) == 0 for x in v):
-            raise ValueError("orientation vectors must be non-zero")
-        return v
-
-    @model_validator(mode="after")
-    def _determines_the_pose(self) -> TrackerSpec:
-        config = self.to_config(1.0)
-        problem = geometry_problem(config.points_mm, config.vectors)
-        if problem is not None:
-            raise ValueError(f"the tracker geometry does not determine the pose: {problem}")
-        return self
-
-    def to_config(self, tr_ms: float) -> TrackerConfig:
-        """The :class:`TrackerConfig` for a sequence with this TR."""
-        points = default_points_mm() if self.points_mm is None else np.array(self.points_mm).T
-        if self.vectors is None:
-            vecs = default_vectors()
-        else:
-            vecs = np.array(self.vectors, dtype=np.float64).T.reshape(3, -1)
-        if vecs.size:
-            vecs = vecs / np.linalg.norm(vecs, axis=0) * self.vector_length
-        return TrackerConfig(
-            points_mm=points.reshape(3, -1),
-            vectors=vecs.reshape(3, -1),
-            sigma_points_mm=self.sigma_mm,
-            sigma_vectors=self.sigma_mm if self.sigma_vectors is None else self.sigma_vectors,
-            period_s=(tr_ms if self.period_ms is None else self.period_ms) / 1e3,
-            latency_s=(tr_ms if self.latency_ms is None else self.latency_ms) / 1e3,
-            dropout_probability=self.dropout_probability,
-            reference=self.reference,
-            **tracker_models(self),
-        )
 
 
 class OutputConfig(StrictModel):

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 from mrisim.motion.formats import Recording, load_recording, relative_to
 from mrisim.motion.formats.recording import rotation_angles_deg
 from mrisim.motion.stillness import smoothed_poses, speeds, still_mask
+from mrisim.motion.trace_files import write_trace_csv
 
 __all__ = ["TraceSummary", "summarize", "format_summary", "trace_figure", "write_mrisim_csv"]
 
@@ -137,8 +138,6 @@ def mrisim_parameters(rec: Recording) -> tuple[NDArray, NDArray]:
 
 def write_mrisim_csv(rec: Recording, path: Path) -> None:
     """Write the recording as mrisim's trace CSV (relative to its first sample, t from 0)."""
-    from mrisim.motion.model import write_trace_csv
-
     t, params = mrisim_parameters(rec)
     write_trace_csv(path, t, params, decimals=6)
 

@@ -28,7 +28,7 @@ from +x, y up); each shape may carry a ``label`` string. Coordinates are in the
 scanner frame of ``docs/conventions.md`` (x right, y up).
 
 A file with ``dimensions: 3`` is a 3D phantom (:mod:`mrisim.phantom.phantom3d`);
-:func:`load_phantom` reads both kinds.
+:func:`mrisim.phantom.files.load_phantom` reads both kinds, by name or path.
 """
 
 from __future__ import annotations
@@ -42,10 +42,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from mrisim.config import load_yaml
+from mrisim.config import format_validation_error
 from mrisim.errors import MrisimInputError
 from mrisim.geometry.grid import pixel_size_mm
-from mrisim.phantom.phantom3d import Phantom3D, parse_phantom3d
 from mrisim.phantom.shapes2d import (
     ENTRY_BY_TYPE,
     Box,
@@ -67,16 +66,9 @@ __all__ = [
     "DiskArray",
     "Shape",
     "Phantom",
-    "load_phantom",
-    "list_phantoms",
-    "phantoms_dir",
-    "phantom_path",
+    "parse_phantom2d",
 ]
 
-
-# --------------------------------------------------------------------------------------
-# The phantom
-# --------------------------------------------------------------------------------------
 
 # --------------------------------------------------------------------------------------
 # The phantom
@@ -160,12 +152,7 @@ class Phantom:
 
 
 # --------------------------------------------------------------------------------------
-# File format and loading
-# --------------------------------------------------------------------------------------
-
-
-# --------------------------------------------------------------------------------------
-# File format and loading
+# File format
 # --------------------------------------------------------------------------------------
 
 
@@ -175,23 +162,6 @@ class _PhantomFile(BaseModel):
     description: str = ""
     regions: dict[str, Box] = Field(default_factory=dict)
     shapes: list[ShapeEntry] = Field(min_length=1)
-
-
-def _loc_string(loc: tuple[Any, ...]) -> str:
-    """``('shapes', 3, 'disk', 'radius_mm')`` -> ``shapes[3].radius_mm`` (tag dropped)."""
-    out = ""
-    prev_index = False
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-            prev_index = True
-            continue
-        if prev_index and part in ENTRY_BY_TYPE:
-            prev_index = False
-            continue  # the discriminated-union tag pydantic puts in the location
-        out += f".{part}" if out else str(part)
-        prev_index = False
-    return out or "(top level)"
 
 
 def _allowed_keys(loc: tuple[Any, ...], raw: Any) -> str:
@@ -209,116 +179,28 @@ def _allowed_keys(loc: tuple[Any, ...], raw: Any) -> str:
     return "see the phantom file format in mrisim.phantom.phantom2d"
 
 
-def _format_error(path: Path, err: ValidationError, raw: Any) -> str:
-    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    first = errors[0]  # an unknown key first: it usually explains a "missing" one
-    loc = tuple(first["loc"])
-    where = _loc_string(loc)
-    if first["type"] == "extra_forbidden":
-        what = f"unknown key; allowed keys: {_allowed_keys(loc, raw)}"
-    elif first["type"] == "union_tag_invalid":
-        what = f"unknown shape type {first['input']!r}; allowed: " + ", ".join(ENTRY_BY_TYPE)
-    elif first["type"] == "union_tag_not_found":
-        what = "missing key 'type'; allowed: " + ", ".join(ENTRY_BY_TYPE)
-    else:
-        msg = first["msg"].removeprefix("Value error, ")
-        got = first.get("input")
-        shown = "" if isinstance(got, dict) else f" (got {got!r})"
-        what = f"{msg}{shown}"
-    more = len(errors) - 1
-    tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
-    return f"{path}: {where}: {what}{tail}"
-
-
-def phantoms_dir() -> Path | None:
-    """The directory of the shipped phantoms (repo-root ``phantoms/``), or None if absent.
-
-    Looked up next to the package (a source checkout or editable install), then
-    under ``<sys.prefix>/share/mrisim/phantoms`` (a data-files install).
-    """
-    import sys
-
-    candidates = [
-        Path(__file__).resolve().parents[2] / "phantoms",
-        Path(sys.prefix) / "share" / "mrisim" / "phantoms",
-    ]
-    for cand in candidates:
-        if cand.is_dir():
-            return cand
-    return None
-
-
-def list_phantoms() -> list[str]:
-    """Names of the shipped phantoms (file stems in :func:`phantoms_dir`), sorted."""
-    root = phantoms_dir()
-    if root is None:
-        return []
-    return sorted(p.stem for p in root.glob("*.yaml"))
-
-
-def phantom_path(name_or_path: str | Path) -> Path:
-    """The file of a shipped phantom name or a phantom path (MrisimInputError if none)."""
-    text = str(name_or_path)
-    is_path = (
-        isinstance(name_or_path, Path)
-        or "/" in text
-        or "\\" in text
-        or text.endswith((".yaml", ".yml"))
-    )
-    if is_path:
-        path = Path(name_or_path).expanduser()
-        if not path.is_file():
-            raise MrisimInputError(f"{path}: phantom file not found")
-        return path
-    root = phantoms_dir()
-    path = root / f"{text}.yaml" if root is not None else None
-    if path is None or not path.is_file():
-        known = ", ".join(list_phantoms()) or "none found"
-        raise MrisimInputError(
-            f"phantom {text!r}: no such shipped phantom; "
-            f"allowed: {known}, or a path to a .yaml file"
-        )
-    return path
-
-
-def load_phantom(name_or_path: str | Path) -> Phantom | Phantom3D:
-    """Load and validate a phantom file, 2D or (with ``dimensions: 3``) 3D.
-
-    Parameters
-    ----------
-    name_or_path : str or Path
-        A bare name (``"acr_slice1"``) looks in :func:`phantoms_dir`; anything
-        with a path separator or a ``.yaml``/``.yml`` suffix, or a Path, is a file.
-
-    Returns
-    -------
-    Phantom or Phantom3D
-        A :class:`Phantom` for a 2D file, a :class:`~mrisim.phantom.phantom3d.Phantom3D`
-        for a file with ``dimensions: 3``.
+def parse_phantom2d(raw: Mapping[str, Any], path: Path) -> Phantom:
+    """Validate a 2D phantom file's mapping into a :class:`Phantom`.
 
     Raises
     ------
     MrisimInputError
-        A missing file, invalid YAML, or an invalid entry; the one-line message
-        names the file, the field (e.g. ``shapes[3].radius_mm``) and what is allowed.
+        One line naming the file, the field (e.g. ``shapes[3].radius_mm``) and
+        what is allowed.
     """
-    path = phantom_path(name_or_path)
-    raw = load_yaml(path, what="phantom")
-    if not isinstance(raw, Mapping):
-        raise MrisimInputError(
-            f"{path}: (top level): expected a mapping with keys name, description, regions, shapes"
-        )
-    if "dimensions" in raw:
-        dims = raw["dimensions"]
-        if dims == 3 and not isinstance(dims, bool):
-            return parse_phantom3d(raw, path)
-        if dims != 2 or isinstance(dims, bool):
-            raise MrisimInputError(f"{path}: dimensions: must be 2 or 3 (got {dims!r})")
-        raw = {k: v for k, v in raw.items() if k != "dimensions"}
     try:
         spec = _PhantomFile.model_validate(raw)
     except ValidationError as exc:
-        raise MrisimInputError(_format_error(path, exc, raw)) from None
+        message = format_validation_error(
+            exc,
+            str(path),
+            first_only=True,
+            show_input=True,
+            union_tags=tuple(ENTRY_BY_TYPE),
+            tag_name="shape type",
+            allowed_keys=lambda loc: _allowed_keys(loc, raw),
+        )
+        raise MrisimInputError(message) from None
     return Phantom(
         name=spec.name or path.stem,
         shapes=tuple(s.to_shape() for s in spec.shapes),

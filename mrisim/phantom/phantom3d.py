@@ -54,6 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from scipy.spatial.transform import Rotation
 
+from mrisim.config import format_validation_error
 from mrisim.errors import MrisimInputError
 from mrisim.phantom.shapes2d import (
     Box,
@@ -260,34 +261,6 @@ class _Phantom3DFile(BaseModel):
     shapes: list[_PrismEntry] = Field(min_length=1)
 
 
-def _location(loc: tuple[Any, ...]) -> str:
-    """``('shapes', 3, 'section', 'disk', 'radius_mm')`` -> ``shapes[3].section.radius_mm``."""
-    out = ""
-    prev = None
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif prev == "section" and part in _SECTION_TYPES:
-            pass  # the discriminated union's tag
-        else:
-            out += f".{part}" if out else str(part)
-        prev = part
-    return out or "(top level)"
-
-
-def _message(err: dict[str, Any]) -> str:
-    if err["type"] == "extra_forbidden":
-        return "unknown key"
-    if err["type"] == "union_tag_invalid":
-        tag = err.get("ctx", {}).get("tag", err["input"])
-        return f"unknown section type {tag!r}; allowed: " + ", ".join(_SECTION_TYPES)
-    if err["type"] == "union_tag_not_found":
-        return "missing key 'type'; allowed: " + ", ".join(_SECTION_TYPES)
-    msg = err["msg"].removeprefix("Value error, ")
-    got = err.get("input")
-    return msg if isinstance(got, dict | list) else f"{msg} (got {got!r})"
-
-
 def parse_phantom3d(raw: Mapping[str, Any], path: Path) -> Phantom3D:
     """Validate a 3D phantom file's mapping (``dimensions: 3``) into a :class:`Phantom3D`.
 
@@ -300,13 +273,15 @@ def parse_phantom3d(raw: Mapping[str, Any], path: Path) -> Phantom3D:
     try:
         spec = _Phantom3DFile.model_validate(dict(raw))
     except ValidationError as exc:
-        errors = sorted(exc.errors(), key=lambda e: e["type"] != "extra_forbidden")
-        first = errors[0]
-        more = len(errors) - 1
-        tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
-        raise MrisimInputError(
-            f"{path}: {_location(tuple(first['loc']))}: {_message(first)}{tail}"
-        ) from None
+        message = format_validation_error(
+            exc,
+            str(path),
+            first_only=True,
+            show_input=True,
+            union_tags=_SECTION_TYPES,
+            tag_name="section type",
+        )
+        raise MrisimInputError(message) from None
     return Phantom3D(
         name=spec.name or path.stem,
         shapes=tuple(s.to_prism() for s in spec.shapes),

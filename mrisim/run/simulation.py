@@ -20,7 +20,8 @@ from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
 from mrisim.geometry.pose import Pose
 from mrisim.motion.model import Motion, build_motion, check_reach
-from mrisim.phantom.phantom2d import Phantom, load_phantom
+from mrisim.phantom.files import load_phantom
+from mrisim.phantom.phantom2d import Phantom
 from mrisim.phantom.phantom3d import Phantom3D
 from mrisim.phantom.slice_profile import SliceProfile
 from mrisim.recon.nufft import Reconstructor

@@ -14,7 +14,7 @@ key such as ``calibration_error`` is replaced as a whole). A preset file is::
 
 Every key under ``tracker`` must appear under ``sources`` or under
 ``illustrative`` (not both). The tracker keys themselves are validated with
-the scenario's ``TrackerSpec`` when a scenario names the preset.
+the scenario's :class:`~mrisim.tracker.spec.TrackerSpec` when a scenario names the preset.
 """
 
 from __future__ import annotations

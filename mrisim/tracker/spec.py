@@ -1,30 +1,35 @@
-"""The scenario's realistic-tracker keys, turned into the tracker's models.
+"""The scenario's ``tracker:`` block, :class:`TrackerSpec`, and the tracker models it makes.
 
-The keys live in the scenario's ``tracker:`` block
-(:class:`mrisim.scenario.TrackerSpec`, flat, units in their names); this
-module holds the one nested block, ``calibration_error``, and the
-conversion of the keys into :class:`~mrisim.tracker.noise.NoiseModel`,
+The block is flat, units in the keys' names; its one nested block is
+``calibration_error`` (:class:`CalibrationErrorSpec`). ``preset: NAME`` starts
+from a preset (:mod:`mrisim.tracker.presets`). :meth:`TrackerSpec.to_config`
+gives the :class:`~mrisim.tracker.model.TrackerConfig`; :func:`tracker_models`
+converts the realistic-tracker keys into its
+:class:`~mrisim.tracker.noise.NoiseModel`,
 :class:`~mrisim.tracker.noise.OutlierModel`,
 :class:`~mrisim.tracker.loss.OcclusionModel`,
 :class:`~mrisim.tracker.timing.TimingModel` and
-:class:`~mrisim.tracker.calibration.CalibrationError` for
-:class:`~mrisim.tracker.model.TrackerConfig`.
+:class:`~mrisim.tracker.calibration.CalibrationError`.
 """
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from typing import Any, Literal
 
-from pydantic import Field, field_validator
+import numpy as np
+from pydantic import Field, field_validator, model_validator
 from scipy.spatial.transform import Rotation
 
-from mrisim.config import FiniteFloat, StrictModel
+from mrisim.config import FiniteFloat, NonNegativeFloat, PositiveFloat, StrictModel
 from mrisim.tracker.calibration import CalibrationError
 from mrisim.tracker.loss import OcclusionModel
+from mrisim.tracker.model import TrackerConfig
 from mrisim.tracker.noise import NoiseModel, OutlierModel
+from mrisim.tracker.presets import apply_preset
+from mrisim.tracker.samples import default_points_mm, default_vectors, geometry_problem
 from mrisim.tracker.timing import TimingModel
 
-__all__ = ["CalibrationErrorSpec", "RealismKeys", "tracker_models", "check_realism"]
+__all__ = ["TrackerSpec", "CalibrationErrorSpec", "tracker_models", "check_realism"]
 
 #: A calibration error beyond this many degrees is a wrong calibration, not an error.
 MAX_CALIBRATION_DEG = 30.0
@@ -57,31 +62,13 @@ class CalibrationErrorSpec(StrictModel):
         return CalibrationError(rotation=rot, translation_mm=list(self.translation_mm))
 
 
-class RealismKeys(Protocol):
-    """The realistic-tracker keys of :class:`mrisim.scenario.TrackerSpec`."""
-
-    noise_correlation_ms: float
-    correlated_fraction: float | None
-    noise_anisotropy: tuple[float, float, float]
-    frame_rot_deg: tuple[float, float, float]
-    outlier_probability: float
-    outlier_mm: float
-    outlier_vectors: float
-    occlusion_rate_hz: float
-    occlusion_ms: float
-    sample_jitter_ms: float
-    latency_jitter_ms: float
-    clock_offset_ms: float
-    calibration_error: CalibrationErrorSpec
-
-
-def check_realism(spec: RealismKeys) -> None:
+def check_realism(spec: TrackerSpec) -> None:
     """Cross-key rules; ValueError (one line, naming the key) when one is broken."""
     if spec.correlated_fraction is not None and spec.noise_correlation_ms == 0:
         raise ValueError("correlated_fraction: needs noise_correlation_ms > 0")
 
 
-def tracker_models(spec: RealismKeys) -> dict[str, Any]:
+def tracker_models(spec: TrackerSpec) -> dict[str, Any]:
     """The keyword arguments of :class:`~mrisim.tracker.model.TrackerConfig` for these keys."""
     frame = Rotation.from_euler("xyz", spec.frame_rot_deg, degrees=True).as_matrix()
     if not any(spec.frame_rot_deg):
@@ -109,3 +96,119 @@ def tracker_models(spec: RealismKeys) -> dict[str, Any]:
         ),
         "calibration": spec.calibration_error.to_error(),
     }
+
+
+class TrackerSpec(StrictModel):
+    """Tracker geometry, noise and timing as a scenario states them.
+
+    ``preset: NAME`` starts from ``trackers/NAME.yaml`` (:mod:`mrisim.tracker.presets`);
+    the block's other keys override the preset's. The keys after ``reference``
+    model a real tracker (:mod:`mrisim.tracker.spec`); all are off by default.
+    """
+
+    preset: str | None = Field(None, description="a tracker preset (trackers/NAME.yaml)")
+
+    points_mm: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
+        None,
+        max_length=1000,
+        description="marker points [x, y, z] (mm) at the reference pose; default 4 points",
+    )
+    vectors: list[tuple[FiniteFloat, FiniteFloat, FiniteFloat]] | None = Field(
+        None,
+        max_length=1000,
+        description="orientation-vector directions [x, y, z]; default the x and z axes",
+    )
+    vector_length: PositiveFloat = Field(
+        1.0, le=1e4, description="length the vectors are scaled to"
+    )
+    sigma_mm: NonNegativeFloat = Field(
+        0.1, le=1e3, description="noise sigma of each point coordinate (mm)"
+    )
+    sigma_vectors: NonNegativeFloat | None = Field(
+        None, le=1e3, description="noise sigma of each vector coordinate; default sigma_mm"
+    )
+    period_ms: PositiveFloat | None = Field(
+        None, le=1e6, description="sample period (ms); default one TR"
+    )
+    latency_ms: NonNegativeFloat | None = Field(
+        None, le=1e6, description="delivery delay (ms); default one TR"
+    )
+    dropout_probability: NonNegativeFloat = Field(0.0, lt=1, description="chance an entry is NaN")
+    reference: Literal["first_measurement", "geometry"] = "first_measurement"
+    noise_correlation_ms: NonNegativeFloat = Field(
+        0.0, description="correlation time of the autoregressive noise part (ms); 0 = white"
+    )
+    correlated_fraction: float | None = Field(
+        None, ge=0, le=1, description="share of the noise variance that is correlated; 0.5"
+    )
+    noise_anisotropy: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
+        (1.0, 1.0, 1.0), description="relative noise along the tracker's own x, y, z axes"
+    )
+    frame_rot_deg: tuple[FiniteFloat, FiniteFloat, FiniteFloat] = Field(
+        (0.0, 0.0, 0.0), description="the tracker axes' orientation in the scanner frame (deg)"
+    )
+    outlier_probability: float = Field(
+        0.0, ge=0, lt=1, description="chance a point (or vector) of a sample is an outlier"
+    )
+    outlier_mm: NonNegativeFloat = Field(5.0, description="displacement of an outlying point")
+    outlier_vectors: NonNegativeFloat = Field(
+        0.0, description="displacement of an outlying vector (vector unit); 0 = none"
+    )
+    occlusion_rate_hz: NonNegativeFloat = Field(
+        0.0, description="occlusion bursts per second of visible time"
+    )
+    occlusion_ms: PositiveFloat = Field(200.0, description="mean length of a burst (ms)")
+    sample_jitter_ms: NonNegativeFloat = Field(
+        0.0, description="sigma of the sample times about k * period (ms)"
+    )
+    latency_jitter_ms: NonNegativeFloat = Field(0.0, description="sigma of the latency (ms)")
+    clock_offset_ms: FiniteFloat = Field(0.0, description="tracker clock minus scanner clock")
+    calibration_error: CalibrationErrorSpec = Field(
+        CalibrationErrorSpec(), description="tracker-to-scanner cross-calibration error"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _expand_preset(cls, data: Any) -> Any:
+        return apply_preset(data)
+
+    @model_validator(mode="after")
+    def _realism_rules(self) -> TrackerSpec:
+        check_realism(self)
+        return self
+
+    @field_validator("vectors")
+    @classmethod
+    def _nonzero(cls, v: list | None) -> list | None:
+        if v is not None and any(np.linalg.norm(x) == 0 for x in v):
+            raise ValueError("orientation vectors must be non-zero")
+        return v
+
+    @model_validator(mode="after")
+    def _determines_the_pose(self) -> TrackerSpec:
+        config = self.to_config(1.0)
+        problem = geometry_problem(config.points_mm, config.vectors)
+        if problem is not None:
+            raise ValueError(f"the tracker geometry does not determine the pose: {problem}")
+        return self
+
+    def to_config(self, tr_ms: float) -> TrackerConfig:
+        """The :class:`TrackerConfig` for a sequence with this TR."""
+        points = default_points_mm() if self.points_mm is None else np.array(self.points_mm).T
+        if self.vectors is None:
+            vecs = default_vectors()
+        else:
+            vecs = np.array(self.vectors, dtype=np.float64).T.reshape(3, -1)
+        if vecs.size:
+            vecs = vecs / np.linalg.norm(vecs, axis=0) * self.vector_length
+        return TrackerConfig(
+            points_mm=points.reshape(3, -1),
+            vectors=vecs.reshape(3, -1),
+            sigma_points_mm=self.sigma_mm,
+            sigma_vectors=self.sigma_mm if self.sigma_vectors is None else self.sigma_vectors,
+            period_s=(tr_ms if self.period_ms is None else self.period_ms) / 1e3,
+            latency_s=(tr_ms if self.latency_ms is None else self.latency_ms) / 1e3,
+            dropout_probability=self.dropout_probability,
+            reference=self.reference,
+            **tracker_models(self),
+        )

@@ -10,14 +10,10 @@ import numpy as np
 from mrisim.cli import main
 from mrisim.experiments.study.criteria import segment_motion
 from mrisim.experiments.study.spec import CriteriaSpec
-from mrisim.motion.model import (
-    NodMotion,
-    ReplayMotion,
-    build_motion,
-    read_trace_csv,
-    write_trace_csv,
-)
+from mrisim.motion.components import NodMotion, ReplayMotion
+from mrisim.motion.model import build_motion
 from mrisim.motion.stillness import still_mask
+from mrisim.motion.trace_files import read_trace_csv, write_trace_csv
 
 REPO = Path(__file__).resolve().parents[2]
 TSV = REPO / "scenarios" / "traces" / "recordings" / "nilearn_desc-confounds_regressors.tsv"

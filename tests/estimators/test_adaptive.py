@@ -9,7 +9,8 @@ import pytest
 
 from mrisim.estimators.filters.adaptive import AdaptiveCvEstimator, matching_estimate
 from mrisim.estimators.filters.params import AdaptiveCvParams
-from mrisim.motion.model import NodMotion, build_motion
+from mrisim.motion.components import NodMotion
+from mrisim.motion.model import build_motion
 from mrisim.testing import check_estimator
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 

@@ -9,7 +9,8 @@ from scipy.linalg import expm
 
 from mrisim.estimators.filters.imm import ImmEstimator
 from mrisim.estimators.filters.params import ImmParams
-from mrisim.motion.model import NodMotion, StepMotion, build_motion
+from mrisim.motion.components import NodMotion, StepMotion
+from mrisim.motion.model import build_motion
 from mrisim.testing import check_estimator
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 

@@ -5,7 +5,8 @@ import numpy as np
 from mrisim.estimators import build_estimator
 from mrisim.estimators.feed import track
 from mrisim.estimators.outliers import gate_outliers
-from mrisim.motion.model import NodMotion, build_motion
+from mrisim.motion.components import NodMotion
+from mrisim.motion.model import build_motion
 from mrisim.run.metrics import pose_errors
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 from mrisim.tracker.noise import OutlierModel

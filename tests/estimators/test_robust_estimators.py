@@ -12,7 +12,8 @@ import pytest
 from mrisim.estimators import build_estimator
 from mrisim.estimators.contract import check_pose
 from mrisim.estimators.feed import SampleFeed, track
-from mrisim.motion.model import NodMotion, build_motion
+from mrisim.motion.components import NodMotion
+from mrisim.motion.model import build_motion
 from mrisim.run.metrics import pose_errors
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 from mrisim.tracker.samples import TrackerSample

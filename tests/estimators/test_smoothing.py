@@ -24,7 +24,8 @@ from mrisim.estimators.smoothing import interpolate_poses, smooth_static_fits
 from mrisim.estimators.static import least_squares_state
 from mrisim.geometry.pose import Pose
 from mrisim.geometry.so3 import project_to_so3, recentre_transform, so3_left_jacobian_inverse
-from mrisim.motion.model import NodMotion, build_motion
+from mrisim.motion.components import NodMotion
+from mrisim.motion.model import build_motion
 from mrisim.run.metrics import pose_errors
 from mrisim.testing import generated_tracker_data
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
@@ -170,7 +171,7 @@ def test_rts_with_recentring_agrees_and_beats_the_filter(cls, params):
 def test_generic_smoother_is_exact_without_noise_and_reproduces_quadratics():
     rng = np.random.default_rng(0)
     # translation only, quadratic in time: a local quadratic fit reproduces it exactly
-    from mrisim.motion.model import DriftMotion
+    from mrisim.motion.components import DriftMotion
 
     motion = build_motion([DriftMotion(rate_mm_per_s=(1.0, -2.0, 0.5))], duration_s=0.5, rng=rng)
     setup, samples = simulate_tracking(

@@ -12,7 +12,8 @@ from mrisim.experiments.latency.report import no_regret
 from mrisim.experiments.latency.run import track_latencies
 from mrisim.experiments.latency.spec import load_latency
 from mrisim.experiments.traces import tracker_samples
-from mrisim.motion.model import NodMotion, build_motion
+from mrisim.motion.components import NodMotion
+from mrisim.motion.model import build_motion
 from mrisim.run.metrics import pose_errors
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 

@@ -1,4 +1,5 @@
-"""Tests of mrisim.motion.model against hand computations and independent references."""
+"""Tests of mrisim.motion (components, model, trace files, volunteer trace) against hand
+computations and independent references."""
 
 from __future__ import annotations
 
@@ -12,13 +13,10 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from mrisim.errors import MrisimInputError
 from mrisim.geometry.so3 import rotation_angle_deg
-from mrisim.motion.model import (
-    MotionComponent,
-    build_motion,
-    read_trace_csv,
-    volunteer_trace,
-    write_trace_csv,
-)
+from mrisim.motion.components import MotionComponent
+from mrisim.motion.model import build_motion
+from mrisim.motion.trace_files import read_trace_csv, write_trace_csv
+from mrisim.motion.volunteer import volunteer_trace
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 
 ADAPTER = TypeAdapter(list[MotionComponent])

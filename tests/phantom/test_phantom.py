@@ -17,6 +17,7 @@ import pytest
 from numpy.polynomial.legendre import leggauss
 
 from mrisim.errors import MrisimInputError
+from mrisim.phantom.files import list_phantoms, load_phantom
 from mrisim.phantom.phantom2d import (
     Disk,
     DiskArray,
@@ -24,8 +25,6 @@ from mrisim.phantom.phantom2d import (
     Phantom,
     Polygon,
     Rectangle,
-    list_phantoms,
-    load_phantom,
 )
 
 RNG_SEED = 20261212

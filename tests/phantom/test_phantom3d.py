@@ -7,7 +7,8 @@ import pytest
 import yaml
 
 from mrisim.errors import MrisimInputError
-from mrisim.phantom.phantom2d import Phantom, list_phantoms, load_phantom
+from mrisim.phantom.files import list_phantoms, load_phantom
+from mrisim.phantom.phantom2d import Phantom
 from mrisim.phantom.phantom3d import Phantom3D
 
 GOOD = {

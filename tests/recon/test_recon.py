@@ -16,7 +16,7 @@ import pytest
 from scipy import ndimage
 
 from mrisim.geometry.grid import pixel_grid_mm
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.recon.nufft import NufftOperator, Reconstructor
 from mrisim.scanner.trajectory import RadialTrajectory, nyquist_spokes
 

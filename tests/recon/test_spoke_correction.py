@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.pose import Pose
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.recon.spoke_correction import (
     angular_widths_rad,
     move_spokes,

@@ -8,7 +8,7 @@ import numpy as np
 
 from mrisim.cli import main
 from mrisim.geometry.grid import pixel_centres_mm
-from mrisim.motion.model import write_trace_csv
+from mrisim.motion.trace_files import write_trace_csv
 from mrisim.run.folder import unpack_inputs
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from mrisim.cli import main
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.run.simulation import build_physics, prepare, run_scenario
 from mrisim.scanner.slice_physics import SlicePhysics
 from mrisim.scanner.spoke_physics import PlanarPhysics

@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from mrisim.geometry.pose import Pose
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.phantom.shapes2d import Disk, Rectangle
 from mrisim.phantom.slice_profile import SliceProfile
 from mrisim.scanner.slice_physics import MotionFreeSlice, SlicePhysics

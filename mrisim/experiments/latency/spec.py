@@ -22,7 +22,7 @@ from mrisim.config import (
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.experiments.study.spec import StudyTrace
 from mrisim.output import study_output_dir
-from mrisim.scenario import TrackerSpec
+from mrisim.tracker.spec import TrackerSpec
 
 __all__ = ["LatencyTracker", "TunedEstimator", "ImagingSpec", "LatencySpec", "load_latency"]
 

@@ -168,7 +168,8 @@ def _run_recovery(
     """Worker: one estimator on the held head with an occlusion burst -> recovery figures."""
     from mrisim.estimators import build_estimator
     from mrisim.estimators.feed import track
-    from mrisim.motion.model import StepMotion, build_motion
+    from mrisim.motion.components import StepMotion
+    from mrisim.motion.model import build_motion
     from mrisim.run.metrics import pose_errors
     from mrisim.tracker.model import simulate_tracking
     from mrisim.tracker.samples import TrackerSample

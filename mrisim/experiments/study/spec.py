@@ -30,10 +30,10 @@ from mrisim.config import (
     validate_model,
 )
 from mrisim.estimators import EstimatorSpec, build_estimator
-from mrisim.motion.model import MotionComponent
+from mrisim.motion.components import MotionComponent
 from mrisim.output import study_output_dir
-from mrisim.scenario import TrackerSpec
 from mrisim.tracker.model import TrackerConfig
+from mrisim.tracker.spec import TrackerSpec
 
 __all__ = [
     "StudySpec",
