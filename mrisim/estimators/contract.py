@@ -3,8 +3,8 @@
 An estimator is a filterpy-like object: ``reset(setup)`` once, then for each
 spoke ``update(sample)`` for every tracker sample that has arrived, then
 ``predict(t_s)`` for the pose expected at the spoke's time.
-:func:`mrisim.testing.check_estimator` checks an implementation against the
-rules below.
+:func:`mrisim.estimators.check.check_estimator` (``from mrisim.estimators
+import check_estimator``) checks an implementation against the rules below.
 
 Rules
 -----

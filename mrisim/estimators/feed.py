@@ -1,7 +1,7 @@
 """The one feeding rule: an estimator gets exactly what has arrived, once each, in order.
 
 Used by the acquisition loop (one prediction per spoke), the tracking studies
-(one per sample time) and :mod:`mrisim.testing`. Before ``predict(t)`` the
+(one per sample time) and :mod:`mrisim.estimators.check`. Before ``predict(t)`` the
 estimator gets every sample whose ``arrival_s <= t`` (with 1e-9 s of
 tolerance for times computed in floating point), each once and in time order.
 Nothing else reaches it: not the truth, not later samples.

@@ -5,7 +5,11 @@ attached to the head, ``P(t) = R P0 + d 1^T`` and ``V(t) = R V0``, with additive
 Gaussian noise, at a fixed sample period, delivered after a latency. The
 observation of one sample is ``y = [vec(P) column-major; vec(V) column-major]``
 and depends linearly on the pose state ``x = [vec(R); d]`` through
-:func:`observation_matrix` (``y = B x``).
+:func:`~mrisim.tracker.samples.observation_matrix` (``y = B x``). What the
+simulator hands the estimators, :class:`~mrisim.tracker.samples.TrackerSetup`
+and :class:`~mrisim.tracker.samples.TrackerSample`, is in
+:mod:`mrisim.tracker.samples`; the scenario's ``tracker:`` block that builds a
+:class:`TrackerConfig` is :class:`mrisim.tracker.spec.TrackerSpec`.
 
 Real trackers are less ideal; :class:`TrackerConfig` adds, each off by
 default (the paper's ideal tracker):
@@ -171,8 +175,9 @@ def simulate_tracking(
 
     Parameters
     ----------
-    motion : MotionTrajectory
-        Ground truth.
+    motion : RigidMotion
+        Ground truth (:class:`~mrisim.geometry.pose.RigidMotion`, e.g. a
+        :class:`mrisim.motion.model.Motion`).
     config : TrackerConfig
         Geometry, noise and timing.
     duration_s : float

@@ -1,11 +1,12 @@
-"""mrisim.testing.check_estimator: every built-in passes, and each broken rule is named."""
+"""check_estimator (mrisim.estimators, alias mrisim.testing): every built-in passes, and each
+broken rule is named."""
 
 import numpy as np
 import pytest
 
-from mrisim.estimators import registered_names
+from mrisim.estimators import check_estimator, registered_names
+from mrisim.estimators.check import generated_tracker_data
 from mrisim.geometry.pose import Pose
-from mrisim.testing import check_estimator, generated_tracker_data
 
 
 @pytest.mark.parametrize("name", registered_names())
