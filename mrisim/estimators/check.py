@@ -125,7 +125,8 @@ def generated_tracker_data(
     b = observation_matrix(p0, v0)
     taken_s = np.arange(n_samples) * PERIOD_S
     rot, d = motion.rotations_translations(taken_s)
-    states = np.concatenate([rot.transpose(0, 2, 1).reshape(n_samples, 9), d], axis=1)
+    vec_r = rot.transpose(0, 2, 1).reshape(n_samples, 9)  # vec(R), column-major
+    states = np.concatenate([vec_r, d], axis=1)  # x = [vec(R); d] of y = B x
     sigma = np.concatenate([np.full(p0.size, SIGMA_POINTS_MM), np.full(v0.size, SIGMA_VECTORS)])
     y = states @ b.T + rng.standard_normal((n_samples, b.shape[0])) * sigma
     if dropout_probability > 0:

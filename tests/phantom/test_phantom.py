@@ -335,3 +335,43 @@ def test_invalid_yaml_names_the_line(tmp_path):
     path = _write(tmp_path, "shapes:\n  - {type: disk, radius_mm: [1, \n")
     with pytest.raises(MrisimInputError, match=r"bad\.yaml: not valid YAML at line \d+"):
         load_phantom(path)
+
+
+def test_phantom_messages_come_from_the_one_formatter(tmp_path):
+    """The 2D phantom's wording, through config.format_validation_error's options."""
+    cases = [
+        (GOOD_SHAPES + "  - {type: star, radius_mm: 2, intensity: 1}\n",
+         "shapes[3]: unknown shape type 'star'; allowed: disk, ellipse, rectangle, polygon, "
+         "disk_array"),
+        (GOOD_SHAPES + "  - {radius_mm: 2, intensity: 1}\n",
+         "shapes[3]: missing key 'type'; allowed: disk, ellipse, rectangle, polygon, disk_array"),
+        (GOOD_SHAPES + "colour: red\nfoo: 1\n",
+         "colour: unknown key; allowed keys: name, description, regions, shapes "
+         "[and 1 more error]"),
+        (GOOD_SHAPES + "  - {type: disk, radius_mm: -2, intensity: 1}\n",
+         "shapes[3].radius_mm: Input should be greater than 0 (got -2)"),
+    ]  # fmt: skip
+    for text, expected in cases:
+        path = _write(tmp_path, text)
+        with pytest.raises(MrisimInputError) as info:
+            load_phantom(path)
+        assert str(info.value) == f"{path}: {expected}"
+
+
+def test_the_formatter_without_options_lists_every_error():
+    from pydantic import BaseModel, ConfigDict, ValidationError
+
+    from mrisim.config import format_validation_error
+
+    class Model(BaseModel):
+        model_config = ConfigDict(extra="forbid")
+        a: int
+        b: list[int]
+
+    with pytest.raises(ValidationError) as info:
+        Model.model_validate({"a": "x", "b": [1, "y"], "c": 1})
+    assert format_validation_error(info.value, "f.yaml") == (
+        "f.yaml: a: Input should be a valid integer, unable to parse string as an integer; "
+        "b[1]: Input should be a valid integer, unable to parse string as an integer; "
+        "c: unknown key"
+    )
