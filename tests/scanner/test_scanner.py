@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mrisim.geometry.pose import Pose
-from mrisim.phantom.phantom2d import load_phantom
+from mrisim.phantom.files import load_phantom
 from mrisim.run.builder import prepare, run_scenario
 from mrisim.scanner.prospective import EstimatorFailed, ProspectiveScan
 from mrisim.scanner.receive import ReceiveChain
