@@ -37,11 +37,12 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Iterable
+import time
+from collections.abc import Generator, Hashable, Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 from pydantic import Field
@@ -50,15 +51,21 @@ from mrisim import __version__
 from mrisim.config import GridValues, Label, StrictModel, load_yaml, validate_model
 from mrisim.errors import MrisimInputError
 from mrisim.estimators.registry import label_of
-from mrisim.experiments.parallel import parallel_map
+from mrisim.experiments.deprecation import warn_deprecated
+from mrisim.experiments.points import PointResult, run_point
+from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
 from mrisim.output import check_writable_file
 from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
-from mrisim.run.simulation import check_scenario, run_scenario
+from mrisim.run.simulation import check_scenario
 from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [
     "SweepSpec",
     "SweepOutcome",
+    "SweepExperiment",
+    "SweepRow",
+    "point_rows",
+    "sweep_table",
     "load_sweep",
     "grid_points",
     "apply_override",
@@ -189,34 +196,58 @@ def point_hash(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _run_point(
-    scenario_data: dict[str, Any], base_dir: str, source: str, point: dict, digest: str
-) -> list[dict]:
-    """Worker: one grid point -> one row per estimator; a failure is a row, not an exception."""
-    blank = dict.fromkeys(METRIC_COLUMNS, "")
-    try:
-        scenario = parse_scenario(scenario_data, source=source, base_dir=Path(base_dir))
-        run = run_scenario(scenario, progress=False)
-    except Exception as exc:  # this point costs only itself
-        message = " ".join(f"point {point} failed: {type(exc).__name__}: {exc}".split())
-        return [{**point, "estimator": "", **blank, "error": message, "point_hash": digest}]
-    floor = {} if run.noise_floor is None else {NOISE_FLOOR_COLUMN: run.noise_floor.nrmse}
-    rows = []
-    for spec in scenario.estimators:
-        if spec.label in run.estimators:
-            metrics, error = run.estimators[spec.label].metrics.to_row(), ""
-        else:
-            metrics, error = blank, run.failures[spec.label].message
-        rows.append(
-            {
-                **point,
-                "estimator": spec.label,
-                **metrics,
-                **floor,
-                "error": error,
-                "point_hash": digest,
-            }
+@dataclass(frozen=True)
+class SweepRow:
+    """One row of a sweep table: a point's grid values, one estimator's metrics, its hash.
+
+    Attributes
+    ----------
+    point : dict
+        Grid key -> value of the point.
+    estimator : str
+        The estimator's label ("" when the whole point failed).
+    metrics : dict
+        Metric column -> value; empty when the estimator or the point failed.
+    noise_floor_nrmse : float or None
+        The run's noise floor, if its scenario has thermal noise.
+    error : str
+        Why the estimator or the point failed ("" when it ran).
+    point_hash : str
+        :func:`point_hash` of the point.
+    """
+
+    point: dict[str, Any]
+    estimator: str
+    metrics: dict[str, float]
+    noise_floor_nrmse: float | None
+    error: str
+    point_hash: str
+
+    def cells(self, keys: Sequence[str]) -> dict[str, Any]:
+        """The row as the table's cells (grid values as YAML scalars)."""
+        floor = (
+            {} if self.noise_floor_nrmse is None else {NOISE_FLOOR_COLUMN: self.noise_floor_nrmse}
         )
+        return {
+            **{k: _cell(self.point[k]) for k in keys},
+            "estimator": self.estimator,
+            **(self.metrics or dict.fromkeys(METRIC_COLUMNS, "")),
+            **floor,
+            "error": self.error,
+            "point_hash": self.point_hash,
+        }
+
+
+def point_rows(point: dict[str, Any], digest: str, result: PointResult) -> list[SweepRow]:
+    """One point's rows: one per estimator, or one saying why the point failed."""
+    if result.error:
+        message = " ".join(f"point {point} failed: {result.error}".split())
+        return [SweepRow(point, "", {}, None, message, digest)]
+    rows = []
+    for label in result.labels:
+        metrics = result.metrics.get(label, {})
+        error = "" if label in result.metrics else result.failures[label]
+        rows.append(SweepRow(point, label, metrics, result.noise_floor_nrmse, error, digest))
     return rows
 
 
@@ -343,6 +374,149 @@ def _rewrite(path: Path, rows: list[dict[str, str]], columns: list[str]) -> None
         raise
 
 
+def _deprecated_table_out(out: Path) -> bool:
+    """Whether ``--out`` names the table itself (the old spelling), not its folder."""
+    return out.suffix.lower() == ".csv" and not out.is_dir()
+
+
+def sweep_table(spec: SweepSpec, out: str | Path | None) -> tuple[Path, str]:
+    """The table a sweep writes and what names it (for messages).
+
+    ``out`` is the folder (``--out DIR``): the table goes inside it with the
+    file name of the sweep's ``output`` (default ``sweep.csv``). An ``out``
+    ending in ``.csv`` is the table itself: the old spelling, accepted for one
+    release with a one-line deprecation message.
+    """
+    if out is None:
+        return spec.output_path(), f"sweep {spec.name}: output"
+    out = Path(out)
+    if _deprecated_table_out(out):
+        warn_deprecated(
+            "--out",
+            f"a table file ({out.name})",
+            f"its folder (--out {out.parent}; the table keeps the name {spec.output_path().name})",
+        )
+        return out, "--out"
+    return out / spec.output_path().name, "--out"
+
+
+class SweepExperiment:
+    """A sweep as :func:`~mrisim.experiments.runner.run_experiment` runs it.
+
+    Its table is written into the output folder as points finish (one point,
+    one write) and kept between runs: a rerun runs only the points the table
+    does not hold a current result for (see the module docstring).
+    """
+
+    kind: ClassVar[str] = "sweep"
+    atomic: ClassVar[bool] = False
+
+    def __init__(self, spec: SweepSpec, *, fresh: bool = False, table: Path | None = None):
+        self.spec = spec
+        self.fresh = fresh
+        self.table = table
+        self.outcome: SweepOutcome | None = None
+        base_path = (spec.base_dir or Path.cwd()) / spec.scenario
+        if not base_path.is_file():
+            raise MrisimInputError(f"sweep {spec.name}: scenario: {base_path} not found")
+        base = load_yaml(base_path, what="scenario")
+        self.points = grid_points(spec.grid)
+        self.scenarios = [_scenario_for(spec, base, p) for p in self.points]  # validate all first
+        for scenario in self.scenarios:  # ... with every check a run makes before simulating
+            check_scenario(scenario)
+        self.keys = list(spec.grid)
+        self.columns = [*self.keys, *table_columns(self.scenarios)]
+        self.failures: list[str] = []
+        self.n_todo = 0
+
+    @classmethod
+    def load(cls, source: str | Path | SweepSpec, **options: Any) -> SweepExperiment:
+        """The sweep of a file (or of a loaded spec), every point validated."""
+        spec = source if isinstance(source, SweepSpec) else load_sweep(source)
+        return cls(spec, **options)
+
+    @property
+    def name(self) -> str:
+        """The sweep's name."""
+        return self.spec.name
+
+    def default_output(self) -> tuple[Path, str]:
+        """The folder of the file's ``output`` (``results/NAME``)."""
+        return self.spec.output_path().parent, f"sweep {self.spec.name}: output"
+
+    def check_output(self, ctx: RunContext) -> None:
+        """The table must be writable, and this sweep's table if it exists."""
+        if self.table is None:
+            self.table = ctx.out / self.spec.output_path().name
+        self.table = check_writable_file(self.table, where=ctx.where)
+        self.state = read_table(self.table, self.keys, tuple(self.columns[len(self.keys) :]))
+
+    def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
+        """The points the table lacks, appended to it as they finish."""
+        assert self.table is not None
+        keys, state = self.keys, self.state
+        digests = [point_hash(s) for s in self.scenarios]
+        wanted = {
+            tuple(_cell(p[k]) for k in keys): d for p, d in zip(self.points, digests, strict=True)
+        }
+        rows_by_hash: dict[str, list[dict[str, str]]] = {}
+        for row in state.rows:
+            rows_by_hash.setdefault(row["point_hash"], []).append(row)
+        expected = {
+            d: {e.label for e in sc.estimators}
+            for d, sc in zip(digests, self.scenarios, strict=True)
+        }
+        done = {
+            d
+            for d, rows in rows_by_hash.items()
+            if d in expected
+            and not any(r["error"] for r in rows)
+            and sorted(r["estimator"] for r in rows) == sorted(expected[d])
+        }
+        if self.fresh:
+            done = set()
+        kept = [
+            r
+            for r in state.rows
+            if r["point_hash"] in done or tuple(r[k] for k in keys) not in wanted
+        ]
+        todo = [
+            (i, (s.model_dump(mode="json"), str(s.base_dir), s.source))
+            for i, (s, d) in enumerate(zip(self.scenarios, digests, strict=True))
+            if d not in done
+        ]
+        self.n_todo = len(todo)
+        if len(kept) != len(state.rows) or state.dropped or not state.has_header:
+            _rewrite(self.table, kept, self.columns)
+
+        def append(index: Hashable, result: PointResult) -> None:
+            i = int(index)  # type: ignore[call-overload]
+            rows = [r.cells(keys) for r in point_rows(self.points[i], digests[i], result)]
+            self.failures += [r["error"] for r in rows if r["error"]]
+            assert self.table is not None
+            with self.table.open("a", encoding="utf-8", newline="") as f:
+                f.write(_csv_text(rows, self.columns, header=False))  # one point, one write
+
+        yield Batch(run_point, todo, self.spec.name, on_result=append)
+
+    def rows(self) -> list[SweepRow]:
+        """Nothing more: the rows were appended as their points finished."""
+        return []
+
+    def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> SweepOutcome:
+        """What was run (the table is complete already)."""
+        assert self.table is not None
+        n_points = len(self.points)
+        return SweepOutcome(self.table, self.n_todo, n_points - self.n_todo, self.failures)
+
+    def closing_line(self, rows: Sequence[Any], result: SweepOutcome, ctx: RunContext) -> str:
+        """Points run, skipped and failed."""
+        return (
+            f"{result.n_run} points run, {result.n_skipped} already done, "
+            f"{len(result.failures)} failed ({ctx.where_run(result.n_run)})"
+        )
+
+
 def run_sweep(
     spec: SweepSpec,
     *,
@@ -359,11 +533,14 @@ def run_sweep(
     spec : SweepSpec
         The sweep.
     out : path, optional
-        The table; default the file's ``output`` (``results/NAME/sweep.csv``).
+        The output folder; the table goes inside it under the file name of the
+        sweep's ``output`` (default ``sweep.csv``). Default the folder of
+        ``output`` (``results/NAME``). A path ending in ``.csv`` is the table
+        itself (deprecated).
     fresh : bool
         Rerun every point (the table, if it is this sweep's, is replaced).
     scheduler, workers, progress
-        As :func:`mrisim.experiments.parallel.parallel_map`.
+        As :func:`mrisim.experiments.runner.run_experiment`.
 
     Raises
     ------
@@ -371,62 +548,17 @@ def run_sweep(
         A bad grid (every point is validated first), a table mrisim did not
         write, or a table it cannot write; nothing is run.
     """
-    base_path = (spec.base_dir or Path.cwd()) / spec.scenario
-    if not base_path.is_file():
-        raise MrisimInputError(f"sweep {spec.name}: scenario: {base_path} not found")
-    base = load_yaml(base_path, what="scenario")
-    points = grid_points(spec.grid)
-    scenarios = [_scenario_for(spec, base, p) for p in points]  # validate all first
-    for scenario in scenarios:  # ... with every check a run makes before simulating
-        check_scenario(scenario)
-    keys = list(spec.grid)
-    columns = [*keys, *table_columns(scenarios)]
-    where = "--out" if out is not None else f"sweep {spec.name}: output"
-    path = check_writable_file(Path(out) if out is not None else spec.output_path(), where=where)
-    state = read_table(path, keys, tuple(columns[len(keys) :]))
-    digests = [point_hash(s) for s in scenarios]
-    wanted = {tuple(_cell(p[k]) for k in keys): d for p, d in zip(points, digests, strict=True)}
-    rows_by_hash: dict[str, list[dict[str, str]]] = {}
-    for row in state.rows:
-        rows_by_hash.setdefault(row["point_hash"], []).append(row)
-    expected = {
-        d: {e.label for e in sc.estimators} for d, sc in zip(digests, scenarios, strict=True)
-    }
-    done = {
-        d
-        for d, rows in rows_by_hash.items()
-        if d in expected
-        and not any(r["error"] for r in rows)
-        and sorted(r["estimator"] for r in rows) == sorted(expected[d])
-    }
-    if fresh:
-        done = set()
-    kept = [
-        r for r in state.rows if r["point_hash"] in done or tuple(r[k] for k in keys) not in wanted
-    ]
-    todo = [
-        (i, (s.model_dump(mode="json"), str(s.base_dir), s.source, p, d))
-        for i, (p, s, d) in enumerate(zip(points, scenarios, digests, strict=True))
-        if d not in done
-    ]
-    if len(kept) != len(state.rows) or state.dropped or not state.has_header:
-        _rewrite(path, kept, columns)
-    failures: list[str] = []
-    with path.open("a", encoding="utf-8", newline="") as f:
-        results = parallel_map(
-            _run_point,
-            todo,
-            scheduler=scheduler,
-            workers=workers,
-            progress=progress,
-            desc=spec.name,
-        )
-        for _, rows in results:
-            for row in rows:
-                for k in keys:
-                    row[k] = _cell(row[k])
-                if row["error"]:
-                    failures.append(row["error"])
-            f.write(_csv_text(rows, columns, header=False))  # one point, one write
-            f.flush()
-    return SweepOutcome(path, len(todo), len(points) - len(todo), failures)
+    t_start = time.perf_counter()
+    table = None
+    if out is not None and _deprecated_table_out(Path(out)):
+        table, _ = sweep_table(spec, out)
+        out = table.parent
+    experiment = SweepExperiment.load(spec, fresh=fresh, table=table)
+    return run_experiment(
+        experiment,
+        out=out,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        t_start=t_start,
+    )
