@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from study_helpers import criteria_without_timing, tiny_study
 
+import mrisim.experiments.runner as runner
 import mrisim.experiments.study.run as study_run
 from mrisim.estimators import build_estimator
 from mrisim.estimators.feed import track
@@ -130,7 +131,7 @@ def test_rows_are_keyed_by_trace_label_and_value_in_the_files_order(tmp_path, mo
     )
     assert all(r["motion_rot_err_deg"] > 0 for r in summary["rows"] if r["trace"] == "nod")
 
-    parallel_map = study_run.parallel_map
+    parallel_map = runner.parallel_map
     finished = []
 
     def reversed_map(fn, jobs, **kwargs):
@@ -138,7 +139,7 @@ def test_rows_are_keyed_by_trace_label_and_value_in_the_files_order(tmp_path, mo
         finished.extend(key for key, _ in done)
         yield from done
 
-    monkeypatch.setattr(study_run, "parallel_map", reversed_map)
+    monkeypatch.setattr(runner, "parallel_map", reversed_map)
     again = tmp_path / "again"
     run_study(path, out_dir=again, workers=1, progress=False)
     assert finished[0] == ("still", "ukf", 1e-2) and finished[-1] == ("nod", "static", None)

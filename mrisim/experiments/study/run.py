@@ -11,8 +11,8 @@ per-sample run except for the warm start (a window solver starts from a state
 n samples old). The criteria are means over time, estimated from a systematic
 1-in-n sample of it; the convergence time is resolved to n periods.
 
-The tracking jobs, one per trace and variant, go through
-:func:`mrisim.experiments.parallel.parallel_map` keyed by ``(trace, label, value)``: in this
+The tracking jobs, one per trace and variant, go through the one runner
+(:func:`mrisim.experiments.runner.run_experiment`) keyed by ``(trace, label, value)``: in this
 process, in local worker processes, or on a dask.distributed cluster
 (``scheduler=ADDRESS``). Every result is looked up by its key, never by its
 place in a list.
@@ -22,14 +22,15 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Generator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from numpy.typing import NDArray
 
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
-from mrisim.experiments.parallel import parallel_map, worker_count
+from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
 from mrisim.experiments.study.criteria import Estimates, criteria_row
 from mrisim.experiments.study.figures import tracking_figures, tradeoff_figure
 from mrisim.experiments.study.report import (
@@ -39,13 +40,18 @@ from mrisim.experiments.study.report import (
     study_summary,
     write_criteria_csv,
 )
-from mrisim.experiments.study.spec import EstimatorVariant, ResultKey, load_study, study_variants
+from mrisim.experiments.study.spec import (
+    EstimatorVariant,
+    ResultKey,
+    StudySpec,
+    load_study,
+    study_variants,
+)
 from mrisim.experiments.traces import simulate_traces, subsample_trace, tracker_samples
-from mrisim.output import atomic_output_dir, check_output_dir
 from mrisim.run.folder import write_json
 from mrisim.tracker.samples import TrackerSetup
 
-__all__ = ["run_study", "track_variant"]
+__all__ = ["StudyExperiment", "run_study", "track_variant"]
 
 
 def track_variant(
@@ -70,6 +76,108 @@ def _job_cost(variant: EstimatorVariant) -> float:
     if variant.param == "window" and isinstance(variant.value, int | float):
         return float(variant.value) ** 1.5
     return 1.0
+
+
+class StudyExperiment:
+    """A tracking study as :func:`~mrisim.experiments.runner.run_experiment` runs it."""
+
+    kind: ClassVar[str] = "study"
+    atomic: ClassVar[bool] = True
+
+    def __init__(self, spec: StudySpec):
+        self.spec = spec
+        self.results: dict[ResultKey, Estimates] = {}
+
+    @classmethod
+    def load(cls, source: str | Path) -> StudyExperiment:
+        """The study of a file, every variant's estimator built once to check it."""
+        return cls(load_study(source))
+
+    @property
+    def name(self) -> str:
+        """The study's name."""
+        return self.spec.name
+
+    def default_output(self) -> tuple[Path, str]:
+        """The file's ``output``, else results/NAME."""
+        return self.spec.output_dir(), f"{self.spec.source}: output"
+
+    def check_output(self, ctx: RunContext) -> None:
+        """Nothing beyond the runner's folder check."""
+
+    def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
+        """One tracking job per trace and variant, the slowest first."""
+        spec = self.spec
+        self.variants = study_variants(spec)
+        self.traces = simulate_traces(spec)
+        strides = sorted({v.predict_every for v in self.variants})
+        self.scored = {tr.name: {n: subsample_trace(tr, n) for n in strides} for tr in self.traces}
+        jobs: list[tuple[ResultKey, tuple[Any, ...]]] = [
+            (
+                (tr.name, v.label, v.value),
+                (
+                    v.estimator,
+                    spec.base_dir,
+                    tr.setup,
+                    tr.t_s,
+                    tr.y,
+                    self.scored[tr.name][v.predict_every].t_s,
+                ),
+            )
+            for tr in self.traces
+            for v in self.variants
+        ]
+        cost = {v.key: _job_cost(v) for v in self.variants}
+        jobs.sort(key=lambda job: -cost[job[0][1:]])
+        t_track = time.perf_counter()
+        self.results = yield Batch(track_variant, jobs, f"study {spec.name}")  # type: ignore[assignment]
+        self.track_s = time.perf_counter() - t_track
+        self.n_jobs = len(jobs)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One criteria row per trace and variant, in file order."""
+        self.by_key = {
+            (tr.name, v.label, v.value): criteria_row(
+                self.scored[tr.name][v.predict_every],
+                v,
+                self.results[(tr.name, v.label, v.value)],
+                self.spec.criteria,
+            )
+            for tr in self.traces
+            for v in self.variants
+        }
+        return [
+            self.by_key[(tr.name, v.label, v.value)] for tr in self.traces for v in self.variants
+        ]
+
+    def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> dict:
+        """``criteria.csv``, the figures, ``criteria.json`` and ``README_section.md``."""
+        spec = self.spec
+        write_criteria_csv(folder / "criteria.csv", list(rows))
+        tradeoff_figure(folder / "tradeoff.png", spec, self.variants, self.by_key)
+        plots = tracking_figures(folder, spec, self.scored, self.results, self.by_key)
+        summary = study_summary(
+            spec,
+            self.traces,
+            list(rows),
+            ["tradeoff.png", *plots],
+            wall_s=ctx.wall_s(),
+            track_s=self.track_s,
+            workers=ctx.worker_count(self.n_jobs),
+            scheduler=ctx.scheduler,
+        )
+        write_json(folder / "criteria.json", json_safe(summary))
+        (folder / "README_section.md").write_text(readme_section(spec, summary, ctx.out.name))
+        if ctx.progress:
+            print(format_criteria_table(summary["rows"]), file=sys.stderr)
+        return summary
+
+    def closing_line(self, rows: Sequence[Any], result: dict, ctx: RunContext) -> str:
+        """Settings run and their rate."""
+        return (
+            f"{self.n_jobs} settings ({result['settings_per_s']:.3f} settings/s, "
+            f"{ctx.where_run(self.n_jobs)})"
+        )
 
 
 def run_study(
@@ -109,78 +217,11 @@ def run_study(
         A bad study file, before anything is run or written.
     """
     t_start = time.perf_counter()
-    spec = load_study(path)
-    out = Path(out_dir) if out_dir is not None else spec.output_dir()
-    where = "--out" if out_dir is not None else f"{spec.source}: output"
-    check_output_dir(out, where=where)  # before any tracking is done
-    variants = study_variants(spec)
-    traces = simulate_traces(spec)
-    strides = sorted({v.predict_every for v in variants})
-    scored = {tr.name: {n: subsample_trace(tr, n) for n in strides} for tr in traces}
-    jobs: list[tuple[ResultKey, tuple[Any, ...]]] = [
-        (
-            (tr.name, v.label, v.value),
-            (
-                v.estimator,
-                spec.base_dir,
-                tr.setup,
-                tr.t_s,
-                tr.y,
-                scored[tr.name][v.predict_every].t_s,
-            ),
-        )
-        for tr in traces
-        for v in variants
-    ]
-    cost = {v.key: _job_cost(v) for v in variants}
-    jobs.sort(key=lambda job: -cost[job[0][1:]])
-    n_workers = worker_count(workers, len(jobs)) if scheduler is None else None
-    t_track = time.perf_counter()
-    results: dict[ResultKey, Estimates] = dict(
-        parallel_map(
-            track_variant,
-            jobs,
-            scheduler=scheduler,
-            workers=workers,
-            progress=progress,
-            desc=f"study {spec.name}",
-        )
+    return run_experiment(
+        StudyExperiment.load(path),
+        out=out_dir,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        t_start=t_start,
     )
-    track_s = time.perf_counter() - t_track
-    rows = {
-        (tr.name, v.label, v.value): criteria_row(
-            scored[tr.name][v.predict_every],
-            v,
-            results[(tr.name, v.label, v.value)],
-            spec.criteria,
-        )
-        for tr in traces
-        for v in variants
-    }
-    ordered = [rows[(tr.name, v.label, v.value)] for tr in traces for v in variants]
-    with atomic_output_dir(out, kind="study", where=where) as tmp:
-        write_criteria_csv(tmp / "criteria.csv", ordered)
-        tradeoff_figure(tmp / "tradeoff.png", spec, variants, rows)
-        plots = tracking_figures(tmp, spec, scored, results, rows)
-        wall_s = time.perf_counter() - t_start
-        summary = study_summary(
-            spec,
-            traces,
-            ordered,
-            ["tradeoff.png", *plots],
-            wall_s=wall_s,
-            track_s=track_s,
-            workers=n_workers,
-            scheduler=scheduler,
-        )
-        write_json(tmp / "criteria.json", json_safe(summary))
-        (tmp / "README_section.md").write_text(readme_section(spec, summary, out.name))
-    if progress:
-        where = f"{n_workers} workers" if scheduler is None else f"scheduler {scheduler}"
-        print(format_criteria_table(summary["rows"]), file=sys.stderr)
-        print(
-            f"[study {spec.name}] {len(jobs)} settings in {wall_s:.1f} s wall "
-            f"({summary['settings_per_s']:.3f} settings/s, {where}) -> {out}",
-            file=sys.stderr,
-        )
-    return summary
