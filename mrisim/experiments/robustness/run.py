@@ -3,10 +3,11 @@
 The points are built from the base scenario with the sweep's dotted keys
 (:func:`mrisim.experiments.sweep.apply_override`), validated all at once before any is
 run, de-duplicated (the clean run is shared by every factor whose first
-value is the base's) and run through :func:`mrisim.experiments.parallel.parallel_map`,
-keyed by the scenario itself. The occlusion-recovery check
-(:class:`~mrisim.experiments.robustness.spec.RecoverySpec`) runs tracking-only jobs
-through the same map. Everything is written atomically into the output
+value is the base's) and run by the one runner
+(:func:`mrisim.experiments.runner.run_experiment`) with the one point worker
+(:func:`mrisim.experiments.points.run_point`), keyed by the scenario itself.
+The occlusion-recovery check (:class:`~mrisim.experiments.robustness.spec.RecoverySpec`)
+runs tracking-only jobs in a second batch. Everything is written atomically into the output
 folder: ``table.csv``, ``summary.json``, one figure per factor,
 ``presets.png``, ``recovery.png`` and ``robustness_section.md`` (its section of
 ``results/README.md``).
@@ -18,17 +19,17 @@ import copy
 import csv
 import io
 import json
-import sys
 import time
+from collections.abc import Generator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from mrisim.config import load_yaml
 from mrisim.errors import MrisimInputError
-from mrisim.experiments.parallel import parallel_map, worker_count
+from mrisim.experiments.points import PointResult, run_point
 from mrisim.experiments.robustness.figures import factor_figure, preset_figure, recovery_figure
 from mrisim.experiments.robustness.report import readme_section, summarise
 from mrisim.experiments.robustness.spec import (
@@ -37,13 +38,21 @@ from mrisim.experiments.robustness.spec import (
     factor_x,
     load_robustness,
 )
+from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
 from mrisim.experiments.sweep import apply_override
-from mrisim.output import atomic_output_dir, check_output_dir
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import METRIC_COLUMNS
 from mrisim.scenario import Scenario, parse_scenario
 
-__all__ = ["Point", "study_points", "run_robustness", "recovery_time_s", "TABLE_COLUMNS"]
+__all__ = [
+    "Point",
+    "RobustnessRow",
+    "RobustnessExperiment",
+    "study_points",
+    "run_robustness",
+    "recovery_time_s",
+    "TABLE_COLUMNS",
+]
 
 #: Columns of ``table.csv`` before the metrics.
 TABLE_COLUMNS = ("group", "key", "value", "x", "seed", "estimator", *METRIC_COLUMNS)
@@ -121,15 +130,6 @@ def study_points(spec: RobustnessSpec) -> tuple[list[Point], dict[str, Scenario]
         scenarios.setdefault(run_key, scenario)
         keyed.append(replace(p, run_key=run_key))
     return keyed, scenarios
-
-
-def _run_point(scenario_data: dict[str, Any], base_dir: str, source: str) -> dict[str, dict]:
-    """Worker: one scenario -> each estimator's metrics row."""
-    from mrisim.run.simulation import run_scenario
-
-    scenario = parse_scenario(scenario_data, source=source, base_dir=Path(base_dir))
-    run = run_scenario(scenario, progress=False)
-    return {label: res.metrics.to_row() for label, res in run.estimators.items()}
 
 
 # --------------------------------------------------------------------------- recovery
@@ -211,32 +211,148 @@ def _fmt(v: Any) -> str:
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
-def _table(points: list[Point], results: dict[str, dict[str, dict]]) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class RobustnessRow:
+    """One row of ``table.csv``: a point, one estimator, its metrics.
+
+    Attributes
+    ----------
+    group, key, value, seed
+        The point (:class:`Point`).
+    x : float or None
+        The value as a number for the plots (:func:`factor_x`), None for a preset.
+    estimator : str
+        The estimator's label.
+    metrics : dict
+        Metric column -> value (:data:`~mrisim.run.metrics.METRIC_COLUMNS`).
+    """
+
+    group: str
+    key: str
+    value: Any
+    x: float | None
+    seed: int
+    estimator: str
+    metrics: dict[str, float]
+
+    def as_dict(self) -> dict[str, Any]:
+        """The row as a mapping of column -> value (what the summary reads)."""
+        return {
+            "group": self.group,
+            "key": self.key,
+            "value": self.value,
+            "x": self.x,
+            "seed": self.seed,
+            "estimator": self.estimator,
+            **self.metrics,
+        }
+
+
+def _table(points: list[Point], results: dict[str, PointResult]) -> list[RobustnessRow]:
     rows = []
     for p in points:
-        for label, metrics in results[p.run_key].items():
-            rows.append(
-                {
-                    "group": p.group,
-                    "key": p.key,
-                    "value": p.value,
-                    "x": None if p.value is None else factor_x(p.value),
-                    "seed": p.seed,
-                    "estimator": label,
-                    **metrics,
-                }
-            )
+        x = None if p.value is None else factor_x(p.value)
+        for label, metrics in results[p.run_key].metrics.items():
+            rows.append(RobustnessRow(p.group, p.key, p.value, x, p.seed, label, metrics))
     return rows
 
 
-def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
+def _write_table(path: Path, rows: list[RobustnessRow]) -> None:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(TABLE_COLUMNS)
     for row in rows:
-        cells = {**row, "value": _yaml_scalar(row["value"])}
+        cells = {**row.as_dict(), "value": _yaml_scalar(row.value)}
         writer.writerow(["" if cells[c] is None else _fmt(cells[c]) for c in TABLE_COLUMNS])
     path.write_text(buf.getvalue())
+
+
+class RobustnessExperiment:
+    """A robustness study as :func:`~mrisim.experiments.runner.run_experiment` runs it."""
+
+    kind: ClassVar[str] = "robustness"
+    atomic: ClassVar[bool] = True
+
+    def __init__(self, spec: RobustnessSpec):
+        self.spec = spec
+        self.results: dict[str, PointResult] = {}
+        self.recovery: dict[tuple[str, int], tuple[float, float, float]] = {}
+
+    @classmethod
+    def load(cls, source: str | Path) -> RobustnessExperiment:
+        """The study of a file (its base scenario must exist)."""
+        return cls(load_robustness(source))
+
+    @property
+    def name(self) -> str:
+        """The study's name."""
+        return self.spec.name
+
+    def default_output(self) -> tuple[Path, str]:
+        """The file's ``output``, else results/NAME."""
+        return self.spec.output_dir(), f"{self.spec.source}: output"
+
+    def check_output(self, ctx: RunContext) -> None:
+        """Nothing beyond the runner's folder check."""
+
+    def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
+        """Every distinct scenario once; then the occlusion-recovery jobs, if any."""
+        spec = self.spec
+        self.points, scenarios = study_points(spec)
+        base_dir = str(spec.scenario_path().parent)
+        jobs = [
+            (key, (sc.model_dump(mode="json"), base_dir, sc.source))
+            for key, sc in scenarios.items()
+        ]
+        self.n_runs = len(jobs)
+        self.results = yield Batch(run_point, jobs, f"robustness {spec.name}")  # type: ignore[misc]
+        for result in self.results.values():
+            result.raise_error()
+        if spec.recovery is None:
+            return
+        source = f"{spec.source} (recovery)"
+        base = load_yaml(spec.scenario_path(), what="scenario")
+        labels = [
+            e.label for e in parse_scenario(base, source=source, base_dir=Path(base_dir)).estimators
+        ]
+        rec_jobs = [
+            ((label, seed), ({**base, "seed": seed}, base_dir, source, spec.recovery, label))
+            for seed in spec.seed_list
+            for label in labels
+        ]
+        self.recovery = yield Batch(_run_recovery, rec_jobs, "recovery")  # type: ignore[misc]
+
+    def rows(self) -> list[RobustnessRow]:
+        """One row per point and estimator that ran, in the points' order."""
+        return _table(self.points, self.results)
+
+    def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> dict:
+        """``table.csv``, the figures, ``summary.json`` and ``robustness_section.md``."""
+        spec = self.spec
+        _write_table(folder / "table.csv", list(rows))
+        summary = summarise(spec, [r.as_dict() for r in rows], self.recovery)
+        figures = []
+        for factor in spec.factors:
+            name = f"factor_{factor.name}.png"
+            factor_figure(folder / name, factor, summary["factors"][factor.name])
+            figures.append(name)
+        if spec.presets:
+            preset_figure(folder / "presets.png", summary["presets"])
+            figures.append("presets.png")
+        if self.recovery:
+            recovery_figure(folder / "recovery.png", summary["recovery"], spec.recovery)
+            figures.append("recovery.png")
+        summary["figures"] = figures
+        summary["runs"] = self.n_runs
+        summary["wall_s"] = round(ctx.wall_s(), 1)
+        summary["workers"] = ctx.worker_count(self.n_runs)
+        write_json(folder / "summary.json", summary)
+        (folder / "robustness_section.md").write_text(readme_section(spec, summary, ctx.out.name))
+        return summary
+
+    def closing_line(self, rows: Sequence[Any], result: dict, ctx: RunContext) -> str:
+        """Scenario runs."""
+        return f"{self.n_runs} runs ({ctx.where_run(self.n_runs)})"
 
 
 def run_robustness(
@@ -274,73 +390,11 @@ def run_robustness(
         A bad study file or base scenario, before anything is run or written.
     """
     t_start = time.perf_counter()
-    spec = load_robustness(path)
-    out = Path(out_dir) if out_dir is not None else spec.output_dir()
-    where = "--out" if out_dir is not None else f"{spec.source}: output"
-    check_output_dir(out, where=where)  # before anything is run
-    points, scenarios = study_points(spec)
-    base_dir = str(spec.scenario_path().parent)
-    jobs = [
-        (key, (sc.model_dump(mode="json"), base_dir, sc.source)) for key, sc in scenarios.items()
-    ]
-    results = dict(
-        parallel_map(
-            _run_point,
-            jobs,
-            scheduler=scheduler,
-            workers=workers,
-            progress=progress,
-            desc=f"robustness {spec.name}",
-        )
+    return run_experiment(
+        RobustnessExperiment.load(path),
+        out=out_dir,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        t_start=t_start,
     )
-    recovery: dict[tuple[str, int], tuple[float, float, float]] = {}
-    if spec.recovery is not None:
-        source = f"{spec.source} (recovery)"
-        base = load_yaml(spec.scenario_path(), what="scenario")
-        labels = [
-            e.label for e in parse_scenario(base, source=source, base_dir=Path(base_dir)).estimators
-        ]
-        rec_jobs = [
-            ((label, seed), ({**base, "seed": seed}, base_dir, source, spec.recovery, label))
-            for seed in spec.seed_list
-            for label in labels
-        ]
-        recovery = dict(
-            parallel_map(
-                _run_recovery,
-                rec_jobs,
-                scheduler=scheduler,
-                workers=workers,
-                progress=progress,
-                desc="recovery",
-            )
-        )
-    rows = _table(points, results)
-    n_workers = worker_count(workers, len(jobs)) if scheduler is None else None
-    with atomic_output_dir(out, kind="robustness", where=where) as tmp:
-        _write_table(tmp / "table.csv", rows)
-        summary = summarise(spec, rows, recovery)
-        figures = []
-        for factor in spec.factors:
-            name = f"factor_{factor.name}.png"
-            factor_figure(tmp / name, factor, summary["factors"][factor.name])
-            figures.append(name)
-        if spec.presets:
-            preset_figure(tmp / "presets.png", summary["presets"])
-            figures.append("presets.png")
-        if recovery:
-            recovery_figure(tmp / "recovery.png", summary["recovery"], spec.recovery)
-            figures.append("recovery.png")
-        summary["figures"] = figures
-        summary["runs"] = len(jobs)
-        summary["wall_s"] = round(time.perf_counter() - t_start, 1)
-        summary["workers"] = n_workers
-        write_json(tmp / "summary.json", summary)
-        (tmp / "robustness_section.md").write_text(readme_section(spec, summary, out.name))
-    if progress:
-        print(
-            f"[robustness {spec.name}] {len(jobs)} runs in {summary['wall_s']:.1f} s wall "
-            f"({n_workers} workers) -> {out}",
-            file=sys.stderr,
-        )
-    return summary
