@@ -1,4 +1,7 @@
-"""A study's traces: the true motion, the tracker's samples, and their subsampling.
+"""Tracking-only traces: the true motion, the tracker's samples, and their subsampling.
+
+:func:`track_motion` is the one tracking-only simulation (a motion and its
+tracker samples) of the tracking and latency studies.
 
 Every trace is simulated with its own generator, spawned from the study's
 seed in the order of the file (:func:`simulate_traces`), so a trace's samples
@@ -9,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,17 +24,80 @@ from mrisim.experiments.study.criteria import (
     segmentation_from_masks,
 )
 from mrisim.experiments.study.spec import StudySpec, StudyTrace
-from mrisim.motion.model import Motion, build_motion, check_reach
+from mrisim.motion.model import Motion, MotionComponent, build_motion, check_reach
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = [
+    "TrackedMotion",
+    "track_motion",
     "SimulatedTrace",
     "simulate_trace",
     "simulate_traces",
     "subsample_trace",
     "tracker_samples",
 ]
+
+
+@dataclass(frozen=True)
+class TrackedMotion:
+    """A motion and what a tracker measured of it: the one tracking-only simulation.
+
+    Attributes
+    ----------
+    motion : Motion
+        The true motion.
+    setup : TrackerSetup
+        The reference geometry and noise the estimators get.
+    t_s : ndarray, shape (n,)
+        Sample times (s).
+    y : ndarray, shape (n, 3N + 3M)
+        Measured samples.
+    """
+
+    motion: Motion
+    setup: TrackerSetup
+    t_s: NDArray[np.float64]
+    y: NDArray[np.float64]
+
+
+def track_motion(
+    components: Sequence[MotionComponent],
+    *,
+    config: TrackerConfig,
+    duration_s: float,
+    rng: np.random.Generator,
+    base_dir: Path | None,
+    where: str,
+) -> TrackedMotion:
+    """Simulate one tracking-only trace: build the motion, check its reach, track it.
+
+    The motion and then the tracker's noise are drawn from ``rng``, in that
+    order (studies and latency studies alike).
+
+    Parameters
+    ----------
+    components : sequence of MotionComponent
+        The trace's motion, as a file gives it.
+    config : TrackerConfig
+        The tracker.
+    duration_s : float
+        Length of the trace (s).
+    rng : numpy.random.Generator
+        The trace's own generator.
+    base_dir : Path, optional
+        Folder a replayed file is relative to.
+    where : str
+        The trace's place in its file, for messages.
+    """
+    motion = build_motion(
+        list(components), duration_s=duration_s, rng=rng, base_dir=base_dir, where=where
+    )
+    check_reach(motion, duration_s, where=where)
+    setup, samples = simulate_tracking(motion, config, duration_s, rng)
+    t_s = np.array([s.t_s for s in samples])
+    y = np.array([s.y for s in samples])
+    return TrackedMotion(motion, setup, t_s, y)
 
 
 @dataclass(frozen=True)
@@ -79,14 +146,16 @@ def simulate_trace(spec: StudySpec, index: int, rng: np.random.Generator) -> Sim
     """Simulate ``spec.traces[index]``: its motion, the tracker's samples, its segmentation."""
     trace = spec.traces[index]
     where = f"{spec.source}: traces[{index}].motion"
-    motion = build_motion(
-        trace.motion, duration_s=spec.duration_s, rng=rng, base_dir=spec.base_dir, where=where
-    )
-    check_reach(motion, spec.duration_s, where=where)
     config = spec.tracker_config()
-    setup, samples = simulate_tracking(motion, config, spec.duration_s, rng)
-    t_s = np.array([s.t_s for s in samples])
-    y = np.array([s.y for s in samples])
+    tracked = track_motion(
+        trace.motion,
+        config=config,
+        duration_s=spec.duration_s,
+        rng=rng,
+        base_dir=spec.base_dir,
+        where=where,
+    )
+    motion, setup, t_s, y = tracked.motion, tracked.setup, tracked.t_s, tracked.y
     rot, d = motion.rotations_translations(t_s)
     rot_ref, d_ref = noise_free_poses(rot, d, config, setup)
     seg = segment_motion(t_s, rot, d, spec.criteria)

@@ -40,13 +40,10 @@ warmup_s: 2.0
 predict_every: 2
 trackers:
   - name: tr_rate
-    period_ms: 5.0
-    tracker: {sigma_mm: 0.1, sigma_vectors: 0.01, latency_ms: 0.0}
+    tracker: {period_ms: 5.0, sigma_mm: 0.1, sigma_vectors: 0.01}
   - name: optical_80hz
-    period_ms: 12.5
     tracker:
-      preset: optical_marker
-      latency_ms: 0.0
+      preset: optical_marker   # period_ms: 12.5 (80 Hz), from the preset
       sample_jitter_ms: 0.0
       outlier_probability: 0.0
       calibration_error: {rot_deg: [0.0, 0.0, 0.0], translation_mm: [0.0, 0.0, 0.0]}

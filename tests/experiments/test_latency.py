@@ -9,7 +9,7 @@ from mrisim.errors import MrisimInputError
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
 from mrisim.experiments.latency.report import no_regret
-from mrisim.experiments.latency.run import track_latencies
+from mrisim.experiments.latency.run import LatencyTrace, track_latencies
 from mrisim.experiments.latency.spec import load_latency
 from mrisim.experiments.traces import tracker_samples
 from mrisim.motion.model import NodMotion, build_motion
@@ -33,15 +33,9 @@ def test_one_pass_equals_the_feed_at_each_latency(kind: str, period_s: float) ->
     m = np.arange(20, 121)
     spokes = m * 0.005
     rot, d = motion.rotations_translations(spokes)
-    trace = {
-        "setup": setup,
-        "t_s": t_s,
-        "y": y,
-        "spoke_index": m,
-        "spokes_s": spokes,
-        "rot_true": rot,
-        "d_true": d,
-    }
+    trace = LatencyTrace(
+        setup=setup, t_s=t_s, y=y, spoke_index=m, spokes_s=spokes, rot_true=rot, d_true=d
+    )
     lats = [0.005, 0.02, 0.06]
     spec = EstimatorSpec.model_validate(kind)
     got = track_latencies(spec, None, trace, lats, 1)
@@ -49,8 +43,8 @@ def test_one_pass_equals_the_feed_at_each_latency(kind: str, period_s: float) ->
         delivered = tracker_samples(t_s, y, lat)  # the feeding rule, samples L late
         r_hat, d_hat, _ = track(build_estimator(spec), setup, delivered, spokes)
         r_err, t_err = pose_errors(r_hat, d_hat, rot, d)
-        assert got["rot_deg"][j] == pytest.approx(float(np.mean(r_err)), rel=1e-9)
-        assert got["trans_mm"][j] == pytest.approx(float(np.mean(t_err)), rel=1e-9)
+        assert got.rot_deg[j] == pytest.approx(float(np.mean(r_err)), rel=1e-9)
+        assert got.trans_mm[j] == pytest.approx(float(np.mean(t_err)), rel=1e-9)
 
 
 def test_no_regret_by_hand() -> None:
@@ -100,7 +94,7 @@ def test_a_failed_cell_is_the_worst_ratio() -> None:
 
 _STUDY = (
     "name: bad\nduration_s: 5\nspoke_ms: 5\nlatencies_spokes: [1, 4]\n"
-    "trackers: [{name: t, period_ms: 5}]\n"
+    "trackers: [{name: t, tracker: {period_ms: 5}}]\n"
     "recordings: [{name: r1, motion: []}, {name: r2, motion: []}]\n"
     "tune_on: r1\n"
 )
@@ -130,7 +124,7 @@ def test_any_estimator_may_be_the_reference(tmp_path) -> None:
 def test_tune_on_must_be_a_recording(tmp_path) -> None:
     text = (
         "name: bad\nduration_s: 5\nspoke_ms: 5\nlatencies_spokes: [1]\n"
-        "trackers: [{name: t, period_ms: 5}]\n"
+        "trackers: [{name: t, tracker: {period_ms: 5}}]\n"
         "recordings: [{name: r1, motion: []}, {name: r2, motion: []}]\n"
         "tune_on: nope\nestimators: [static]\n"
     )

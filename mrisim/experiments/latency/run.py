@@ -25,12 +25,14 @@ the tuning recording are reported as such and take no part in the ranking.
 
 from __future__ import annotations
 
-import sys
 import time
+from collections.abc import Generator, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mrisim.config import load_yaml
 from mrisim.estimators import EstimatorSpec, build_estimator
@@ -42,29 +44,123 @@ from mrisim.experiments.latency.report import (
     write_rows_csv,
 )
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
-from mrisim.experiments.parallel import parallel_map, worker_count
-from mrisim.experiments.traces import tracker_samples
-from mrisim.motion.model import build_motion, check_reach
-from mrisim.output import atomic_output_dir, check_output_dir
+from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
+from mrisim.experiments.traces import track_motion, tracker_samples
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors
 from mrisim.run.simulation import run_scenario
 from mrisim.scenario import parse_scenario
-from mrisim.tracker.model import simulate_tracking
+from mrisim.tracker.samples import TrackerSetup
 
-__all__ = ["run_latency", "track_latencies", "Trace"]
+__all__ = [
+    "LatencyExperiment",
+    "LatencyTrace",
+    "LatencyRow",
+    "ImagingRow",
+    "TuningRow",
+    "run_latency",
+    "track_latencies",
+]
 
-Trace = dict[str, Any]
+
+@dataclass(frozen=True)
+class LatencyTrace:
+    """One (tracker, trace): its samples, the scored spoke times and the truth there.
+
+    Attributes
+    ----------
+    setup : TrackerSetup
+        The reference geometry and noise the estimators get.
+    t_s, y : ndarray
+        Sample times (s) and measured samples.
+    spoke_index : ndarray of int
+        The scored spokes' indices (after the warm-up).
+    spokes_s : ndarray
+        Their times (s).
+    rot_true, d_true : ndarray, shape (n, 3, 3) and (n, 3)
+        The true pose at each scored spoke.
+    recording : bool
+        A real recording (else synthetic).
+    """
+
+    setup: TrackerSetup
+    t_s: NDArray[np.float64]
+    y: NDArray[np.float64]
+    spoke_index: NDArray[np.int64]
+    spokes_s: NDArray[np.float64]
+    rot_true: NDArray[np.float64]
+    d_true: NDArray[np.float64]
+    recording: bool = True
 
 
-def _simulate(spec: LatencySpec) -> dict[tuple[str, str], Trace]:
+@dataclass(frozen=True)
+class LatencyResult:
+    """One estimator on one trace (:func:`track_latencies`).
+
+    Attributes
+    ----------
+    rot_deg, trans_mm : list of float
+        Mean rotation (deg) and translation (mm) errors, one per latency.
+    n : int
+        Scored spokes.
+    update_ms, predict_ms : float
+        Median ``update`` time per sample and ``predict`` time at the first latency (ms).
+    """
+
+    rot_deg: list[float]
+    trans_mm: list[float]
+    n: int
+    update_ms: float
+    predict_ms: float
+
+
+@dataclass(frozen=True)
+class LatencyRow:
+    """One row of ``table.csv``: an estimator on a (tracker, trace) at one latency."""
+
+    tracker: str
+    trace: str
+    role: str
+    estimator: str
+    latency_spokes: int
+    latency_ms: float
+    rot_err_mean_deg: float
+    trans_err_mean_mm: float
+    update_ms: float
+    predict_ms: float
+    n_scored: int
+
+
+@dataclass(frozen=True)
+class ImagingRow:
+    """One row of ``imaging.csv``: an estimator's image at one latency."""
+
+    latency_spokes: int
+    latency_ms: float
+    estimator: str
+    nrmse: float
+    rot_err_mean_deg: float
+    trans_err_mean_mm: float
+
+
+@dataclass(frozen=True)
+class TuningRow:
+    """One tuning grid point of an estimator, in ``summary.json``'s ``tuning``."""
+
+    estimator: str
+    params: dict[str, Any]
+    score: float
+    chosen: bool
+
+
+def _simulate(spec: LatencySpec) -> dict[tuple[str, str], LatencyTrace]:
     """Every (tracker, trace): samples, scored spoke times and the truth there."""
     traces = [*spec.recordings, *spec.synthetic]
     seeds = np.random.SeedSequence(spec.seed).spawn(len(traces) * len(spec.trackers))
-    out: dict[tuple[str, str], Trace] = {}
+    out: dict[tuple[str, str], LatencyTrace] = {}
     k = 0
     for tracker in spec.trackers:
-        config = tracker.tracker.to_config(tracker.period_ms)
+        config = tracker.config()
         for i, trace in enumerate(traces):
             rng = np.random.default_rng(seeds[k])
             k += 1
@@ -72,53 +168,52 @@ def _simulate(spec: LatencySpec) -> dict[tuple[str, str], Trace]:
             where = (
                 f"{spec.source}: {kind}[{i if kind == 'recordings' else i - len(spec.recordings)}]"
             )
-            motion = build_motion(
+            tracked = track_motion(
                 trace.motion,
+                config=config,
                 duration_s=spec.duration_s,
                 rng=rng,
                 base_dir=spec.base_dir,
                 where=where,
             )
-            check_reach(motion, spec.duration_s, where=where)
-            setup, samples = simulate_tracking(motion, config, spec.duration_s, rng)
             m = np.arange(int(spec.duration_s / spec.spoke_s) + 1)
             spokes = m * spec.spoke_s
             keep = (spokes >= spec.warmup_s) & (spokes <= spec.duration_s)
-            rot, d = motion.rotations_translations(spokes[keep])
-            out[(tracker.name, trace.name)] = {
-                "setup": setup,
-                "t_s": np.array([s.t_s for s in samples]),
-                "y": np.array([s.y for s in samples]),
-                "spoke_index": m[keep],
-                "spokes_s": spokes[keep],
-                "rot_true": rot,
-                "d_true": d,
-                "recording": kind == "recordings",
-            }
+            rot, d = tracked.motion.rotations_translations(spokes[keep])
+            out[(tracker.name, trace.name)] = LatencyTrace(
+                setup=tracked.setup,
+                t_s=tracked.t_s,
+                y=tracked.y,
+                spoke_index=m[keep],
+                spokes_s=spokes[keep],
+                rot_true=rot,
+                d_true=d,
+                recording=kind == "recordings",
+            )
     return out
 
 
 def track_latencies(
     estimator: EstimatorSpec,
     search_dir: Path | None,
-    trace: Trace,
+    trace: LatencyTrace,
     latencies_s: list[float],
     every: int,
-) -> dict[str, Any]:
+) -> LatencyResult:
     """One estimator on one trace, predicting every scored spoke at every latency.
 
     Returns the mean rotation (deg) and translation (mm) errors per latency,
     the median ``update`` time per sample and the median ``predict`` time at
-    the first latency (ms).
+    the first latency (ms) (:class:`LatencyResult`).
     """
     est = build_estimator(estimator, search_dir=search_dir)
-    samples = tracker_samples(trace["t_s"], trace["y"], 0.0)
-    scored = trace["spoke_index"] % every == 0
-    spokes = trace["spokes_s"][scored]
-    t_next = np.append(trace["t_s"][1:], np.inf)
+    samples = tracker_samples(trace.t_s, trace.y, 0.0)
+    scored = trace.spoke_index % every == 0
+    spokes = trace.spokes_s[scored]
+    t_next = np.append(trace.t_s[1:], np.inf)
     ranges = [
         (
-            np.searchsorted(spokes - lat, trace["t_s"] - 1e-9),
+            np.searchsorted(spokes - lat, trace.t_s - 1e-9),
             np.searchsorted(spokes - lat, t_next - 1e-9),
         )
         for lat in latencies_s
@@ -127,7 +222,7 @@ def track_latencies(
     tr = np.full((len(latencies_s), spokes.size, 3), np.nan)
     upd_ms: list[float] = []
     pred_ms: list[float] = []
-    est.reset(trace["setup"])
+    est.reset(trace.setup)
     for n, sample in enumerate(samples):
         t0 = time.perf_counter()
         est.update(sample)
@@ -140,33 +235,32 @@ def track_latencies(
                     pred_ms.append((time.perf_counter() - t0) * 1e3)
                 rot[j, k] = pose.rotation
                 tr[j, k] = pose.translation_mm
-    out: dict[str, Any] = {"rot_deg": [], "trans_mm": [], "n": int(spokes.size)}
+    rot_deg: list[float] = []
+    trans_mm: list[float] = []
     for j in range(len(latencies_s)):
         # every scored spoke is predicted (warmup_s exceeds the largest latency); a
         # non-finite prediction makes the mean NaN rather than dropping the spoke
-        r_err, t_err = pose_errors(
-            rot[j], tr[j], trace["rot_true"][scored], trace["d_true"][scored]
-        )
-        out["rot_deg"].append(float(np.mean(r_err)))
-        out["trans_mm"].append(float(np.mean(t_err)))
-    out["update_ms"] = float(np.median(upd_ms))
-    out["predict_ms"] = float(np.median(pred_ms)) if pred_ms else float("nan")
-    return out
+        r_err, t_err = pose_errors(rot[j], tr[j], trace.rot_true[scored], trace.d_true[scored])
+        rot_deg.append(float(np.mean(r_err)))
+        trans_mm.append(float(np.mean(t_err)))
+    return LatencyResult(
+        rot_deg=rot_deg,
+        trans_mm=trans_mm,
+        n=int(spokes.size),
+        update_ms=float(np.median(upd_ms)),
+        predict_ms=float(np.median(pred_ms)) if pred_ms else float("nan"),
+    )
 
 
-def _score(res: dict[str, Any], ref: dict[str, Any]) -> float:
+def _score(res: LatencyResult, ref: LatencyResult) -> float:
     """Mean over latencies of (rot / rot_ref + trans / trans_ref) / 2; inf if not finite."""
-    r = np.array(res["rot_deg"]) / np.array(ref["rot_deg"])
-    t = np.array(res["trans_mm"]) / np.array(ref["trans_mm"])
+    r = np.array(res.rot_deg) / np.array(ref.rot_deg)
+    t = np.array(res.trans_mm) / np.array(ref.trans_mm)
     score = float(np.mean(0.5 * (r + t)))
     return score if np.isfinite(score) else float("inf")
 
 
-def _jobs_run(jobs, workers, progress, desc):  # noqa: ANN001, ANN202 - thin wrapper
-    return dict(parallel_map(track_latencies, jobs, workers=workers, progress=progress, desc=desc))
-
-
-def _imaging(spec: LatencySpec, chosen: dict[str, EstimatorSpec]) -> list[dict[str, Any]]:
+def _imaging(spec: LatencySpec, chosen: dict[str, EstimatorSpec]) -> list[ImagingRow]:
     """NRMSE of the imaging scenario at each of its latencies, with the chosen parameters."""
     assert spec.imaging is not None
     path = (spec.base_dir or Path.cwd()) / spec.imaging.scenario
@@ -184,16 +278,173 @@ def _imaging(spec: LatencySpec, chosen: dict[str, EstimatorSpec]) -> list[dict[s
         run = run_scenario(scenario)
         for label, res in run.estimators.items():
             rows.append(
-                {
-                    "latency_spokes": lat,
-                    "latency_ms": lat * spec.spoke_ms,
-                    "estimator": label,
-                    "nrmse": float(res.nrmse),
-                    "rot_err_mean_deg": float(np.mean(res.rot_err_deg)),
-                    "trans_err_mean_mm": float(np.mean(res.trans_err_mm)),
-                }
+                ImagingRow(
+                    latency_spokes=lat,
+                    latency_ms=lat * spec.spoke_ms,
+                    estimator=label,
+                    nrmse=float(res.nrmse),
+                    rot_err_mean_deg=float(np.mean(res.rot_err_deg)),
+                    trans_err_mean_mm=float(np.mean(res.trans_err_mm)),
+                )
             )
     return rows
+
+
+def _dicts(rows: Sequence[Any]) -> list[dict[str, Any]]:
+    """Typed rows as the mappings the tables, figures and summary are written from."""
+    return [asdict(r) for r in rows]
+
+
+class LatencyExperiment:
+    """A latency study as :func:`~mrisim.experiments.runner.run_experiment` runs it.
+
+    Two batches: every tuning grid point on the tuning recording, then the
+    chosen parameters on every other (tracker, trace); the imaging part runs
+    after them, in this process.
+    """
+
+    kind: ClassVar[str] = "latency"
+    atomic: ClassVar[bool] = True
+
+    def __init__(self, spec: LatencySpec):
+        self.spec = spec
+
+    @classmethod
+    def load(cls, source: str | Path) -> LatencyExperiment:
+        """The study of a file, every grid point's estimator built once to check it."""
+        return cls(load_latency(source))
+
+    @property
+    def name(self) -> str:
+        """The study's name."""
+        return self.spec.name
+
+    def default_output(self) -> tuple[Path, str]:
+        """The file's ``output``, else results/NAME."""
+        return self.spec.output_dir(), f"{self.spec.source}: output"
+
+    def check_output(self, ctx: RunContext) -> None:
+        """Nothing beyond the runner's folder check."""
+
+    def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
+        """Tuning on the tuning recording, then evaluation everywhere else."""
+        spec = self.spec
+        self.traces = traces = _simulate(spec)
+        lat_s = [lat * spec.spoke_s for lat in spec.latencies_spokes]
+        self.tune_key = tune_key = (spec.trackers[0].name, spec.tune_on)
+        every = {e.label: e.predict_every or spec.predict_every for e in spec.estimators}
+
+        # 1. tuning: every grid point on the tuning recording
+        grid: dict[str, list[tuple[dict[str, Any], EstimatorSpec]]] = {}
+        for i, e in enumerate(spec.estimators):
+            where = f"{spec.source}: estimators[{i}]"
+            grid[e.label] = [
+                (p, with_params(e.estimator, p, where=where, base_dir=spec.base_dir))
+                for p in e.variants()
+            ]
+        jobs = [
+            ((label, j), (est, spec.base_dir, traces[tune_key], lat_s, every[label]))
+            for label, variants in grid.items()
+            for j, (_, est) in enumerate(variants)
+        ]
+        tuned = yield Batch(track_latencies, jobs, f"latency {spec.name}: tuning")
+        self.tuning_rows: list[TuningRow] = []
+        self.chosen: dict[str, EstimatorSpec] = {}
+        self.chosen_params: dict[str, dict[str, Any]] = {}
+        best_of: dict[str, int] = {}
+        # the reference first, so that the others are scored against its chosen variant
+        ref_runs = [tuned[(spec.reference, j)] for j in range(len(grid[spec.reference]))]
+        ref = ref_runs[int(np.argmin([_score(r, ref_runs[0]) for r in ref_runs]))]
+        for label, variants in grid.items():
+            scores = [_score(tuned[(label, j)], ref) for j in range(len(variants))]
+            best = best_of[label] = int(np.argmin(scores))
+            self.chosen[label] = variants[best][1]
+            self.chosen_params[label] = variants[best][0]
+            for j, (p, _) in enumerate(variants):
+                self.tuning_rows.append(TuningRow(label, p, scores[j], j == best))
+
+        # 2. evaluation: the chosen parameters on every other (tracker, trace)
+        jobs = [
+            ((key, label), (est, spec.base_dir, traces[key], lat_s, every[label]))
+            for key in traces
+            if key != tune_key
+            for label, est in self.chosen.items()
+        ]
+        self.n_eval_jobs = len(jobs)
+        evaluated = yield Batch(track_latencies, jobs, f"latency {spec.name}: evaluation")
+        for label in self.chosen:
+            evaluated[(tune_key, label)] = tuned[(label, best_of[label])]
+        self.evaluated = evaluated
+
+    def rows(self) -> list[LatencyRow]:
+        """One row per (tracker, trace), estimator and latency."""
+        spec = self.spec
+        rows = []
+        for (tracker, trace), t in self.traces.items():
+            if trace == spec.tune_on:
+                role = "tuning"
+            else:
+                role = "recording" if t.recording else "synthetic"
+            for label in self.chosen:
+                res = self.evaluated[((tracker, trace), label)]
+                for j, lat in enumerate(spec.latencies_spokes):
+                    rows.append(
+                        LatencyRow(
+                            tracker=tracker,
+                            trace=trace,
+                            role=role,
+                            estimator=label,
+                            latency_spokes=lat,
+                            latency_ms=lat * spec.spoke_ms,
+                            rot_err_mean_deg=res.rot_deg[j],
+                            trans_err_mean_mm=res.trans_mm[j],
+                            update_ms=res.update_ms,
+                            predict_ms=res.predict_ms,
+                            n_scored=res.n,
+                        )
+                    )
+        return rows
+
+    def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> dict:
+        """``table.csv``, ``imaging.csv``, the figures, ``summary.json``, the README section."""
+        spec = self.spec
+        table = _dicts(rows)
+        imaging = _dicts(_imaging(spec, self.chosen)) if spec.imaging is not None else []
+        regret = no_regret(table)
+        ratios = step_ratios(table, tracker=spec.trackers[0].name)
+        summary = {
+            "name": spec.name,
+            "tune_on": spec.tune_on,
+            "tune_tracker": spec.trackers[0].name,
+            "chosen_params": self.chosen_params,
+            "tuning": _dicts(self.tuning_rows),
+            "no_regret": regret,
+            "step_ratios_to_ukf": ratios,
+            "imaging": imaging,
+            "wall_s": round(ctx.wall_s(), 1),
+            "workers": ctx.worker_count(max(self.n_eval_jobs, 1)),
+            "latencies_spokes": spec.latencies_spokes,
+            "spoke_ms": spec.spoke_ms,
+            "trackers": {t.name: t.period_ms for t in spec.trackers},
+        }
+        write_rows_csv(folder / "table.csv", table)
+        if imaging:
+            write_rows_csv(folder / "imaging.csv", imaging)
+        figures = []
+        for tracker in spec.trackers:
+            name = f"latency_{tracker.name}.png"
+            latency_figure(folder / name, spec, table, tracker.name)
+            figures.append(name)
+        summary["figures"] = figures
+        write_json(folder / "summary.json", summary)
+        (folder / "latency_section.md").write_text(
+            section_markdown(spec, table, summary, ctx.out.name)
+        )
+        return summary
+
+    def closing_line(self, rows: Sequence[Any], result: dict, ctx: RunContext) -> str:
+        """Rows written."""
+        return f"{len(rows)} rows ({ctx.where_run(max(self.n_eval_jobs, 1))})"
 
 
 def run_latency(
@@ -202,8 +453,28 @@ def run_latency(
     out_dir: Path | None = None,
     workers: int | None = None,
     progress: bool = True,
+    scheduler: str | None = None,
 ) -> dict:
     """Run a latency study file and write its tables, figures and summary.
+
+    Parameters
+    ----------
+    path : str or Path
+        The study file.
+    out_dir : Path, optional
+        Output folder; default the file's ``output``, else ``results/NAME``.
+        Replaced atomically.
+    workers : int, optional
+        Local worker processes (default: all cores); 1 runs in this process.
+    progress : bool
+        Show progress bars and print the closing line.
+    scheduler : str, optional
+        Address of a dask.distributed scheduler for the tracking jobs.
+
+    Returns
+    -------
+    dict
+        The summary written to ``summary.json``.
 
     Raises
     ------
@@ -211,122 +482,11 @@ def run_latency(
         A bad study file, before anything is run or written.
     """
     t_start = time.perf_counter()
-    spec = load_latency(path)
-    out = Path(out_dir) if out_dir is not None else spec.output_dir()
-    where = "--out" if out_dir is not None else f"{spec.source}: output"
-    check_output_dir(out, where=where)
-    traces = _simulate(spec)
-    lat_s = [lat * spec.spoke_s for lat in spec.latencies_spokes]
-    tune_key = (spec.trackers[0].name, spec.tune_on)
-    every = {e.label: e.predict_every or spec.predict_every for e in spec.estimators}
-
-    # 1. tuning: every grid point on the tuning recording
-    grid: dict[str, list[tuple[dict[str, Any], EstimatorSpec]]] = {}
-    for i, e in enumerate(spec.estimators):
-        grid[e.label] = [
-            (
-                p,
-                with_params(
-                    e.estimator, p, where=f"{spec.source}: estimators[{i}]", base_dir=spec.base_dir
-                ),
-            )
-            for p in e.variants()
-        ]
-    jobs = [
-        ((label, j), (est, spec.base_dir, traces[tune_key], lat_s, every[label]))
-        for label, variants in grid.items()
-        for j, (_, est) in enumerate(variants)
-    ]
-    tuned = _jobs_run(jobs, workers, progress, f"latency {spec.name}: tuning")
-    tuning_rows = []
-    chosen: dict[str, EstimatorSpec] = {}
-    chosen_params: dict[str, dict[str, Any]] = {}
-    # the reference first, so that the others are scored against its chosen variant
-    ref_runs = [tuned[(spec.reference, j)] for j in range(len(grid[spec.reference]))]
-    ref = ref_runs[int(np.argmin([_score(r, ref_runs[0]) for r in ref_runs]))]
-    for label, variants in grid.items():
-        scores = [_score(tuned[(label, j)], ref) for j in range(len(variants))]
-        best = int(np.argmin(scores))
-        chosen[label] = variants[best][1]
-        chosen_params[label] = variants[best][0]
-        for j, (p, _) in enumerate(variants):
-            tuning_rows.append(
-                {"estimator": label, "params": p, "score": scores[j], "chosen": j == best}
-            )
-
-    # 2. evaluation: the chosen parameters on every other (tracker, trace)
-    jobs = [
-        ((key, label), (est, spec.base_dir, traces[key], lat_s, every[label]))
-        for key in traces
-        if key != tune_key
-        for label, est in chosen.items()
-    ]
-    evaluated = _jobs_run(jobs, workers, progress, f"latency {spec.name}: evaluation")
-    for label in chosen:
-        best = next(j for j, r in enumerate(tuning_rows_for(tuning_rows, label)) if r["chosen"])
-        evaluated[(tune_key, label)] = tuned[(label, best)]
-
-    rows = []
-    for (tracker, trace), t in traces.items():
-        role = (
-            "tuning" if trace == spec.tune_on else ("recording" if t["recording"] else "synthetic")
-        )
-        for label in chosen:
-            res = evaluated[((tracker, trace), label)]
-            for j, lat in enumerate(spec.latencies_spokes):
-                rows.append(
-                    {
-                        "tracker": tracker,
-                        "trace": trace,
-                        "role": role,
-                        "estimator": label,
-                        "latency_spokes": lat,
-                        "latency_ms": lat * spec.spoke_ms,
-                        "rot_err_mean_deg": res["rot_deg"][j],
-                        "trans_err_mean_mm": res["trans_mm"][j],
-                        "update_ms": res["update_ms"],
-                        "predict_ms": res["predict_ms"],
-                        "n_scored": res["n"],
-                    }
-                )
-    imaging = _imaging(spec, chosen) if spec.imaging is not None else []
-    regret = no_regret(rows)
-    ratios = step_ratios(rows, tracker=spec.trackers[0].name)
-    wall_s = time.perf_counter() - t_start
-    summary = {
-        "name": spec.name,
-        "tune_on": spec.tune_on,
-        "tune_tracker": spec.trackers[0].name,
-        "chosen_params": chosen_params,
-        "tuning": tuning_rows,
-        "no_regret": regret,
-        "step_ratios_to_ukf": ratios,
-        "imaging": imaging,
-        "wall_s": round(wall_s, 1),
-        "workers": worker_count(workers, max(len(jobs), 1)),
-        "latencies_spokes": spec.latencies_spokes,
-        "spoke_ms": spec.spoke_ms,
-        "trackers": {t.name: t.period_ms for t in spec.trackers},
-    }
-    with atomic_output_dir(out, kind="latency study", where=where) as tmp:
-        write_rows_csv(tmp / "table.csv", rows)
-        write_rows_csv(tmp / "imaging.csv", imaging) if imaging else None
-        figures = []
-        for tracker in spec.trackers:
-            name = f"latency_{tracker.name}.png"
-            latency_figure(tmp / name, spec, rows, tracker.name)
-            figures.append(name)
-        summary["figures"] = figures
-        write_json(tmp / "summary.json", summary)
-        (tmp / "latency_section.md").write_text(section_markdown(spec, rows, summary, out.name))
-    if progress:
-        print(
-            f"[latency {spec.name}] {len(rows)} rows in {wall_s:.1f} s wall -> {out}",
-            file=sys.stderr,
-        )
-    return summary
-
-
-def tuning_rows_for(rows: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
-    """The tuning rows of one estimator, in grid order."""
-    return [r for r in rows if r["estimator"] == label]
+    return run_experiment(
+        LatencyExperiment.load(path),
+        out=out_dir,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        t_start=t_start,
+    )

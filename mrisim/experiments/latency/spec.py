@@ -20,29 +20,84 @@ from mrisim.config import (
     validate_model,
 )
 from mrisim.estimators import EstimatorSpec, build_estimator
+from mrisim.experiments.deprecation import warn_deprecated
 from mrisim.experiments.study.spec import StudyTrace
 from mrisim.output import study_output_dir
 from mrisim.scenario import TrackerSpec
+from mrisim.tracker.model import TrackerConfig
+from mrisim.tracker.presets import apply_preset
 
 __all__ = ["LatencyTracker", "TunedEstimator", "ImagingSpec", "LatencySpec", "load_latency"]
 
 
 class LatencyTracker(StrictModel):
-    """One tracker: its sample period and its model (``latency_ms`` is the study's)."""
+    """One tracker: a name and its model, with its sample period ``tracker.period_ms``.
+
+    The tracker's timing is spelled as in a scenario (``tracker.period_ms``,
+    from the block or its preset); the study adds only the latencies it sweeps
+    (``latencies_spokes``), so the block gives no ``latency_ms`` (a preset's is
+    replaced by the study's) and no timing jitter. The old spelling, ``period_ms``
+    beside ``tracker`` and ``latency_ms: 0`` inside it, is accepted for one
+    release with a one-line deprecation message.
+    """
 
     name: Label
-    period_ms: PositiveFloat = Field(description="tracker sample period (ms)")
     tracker: TrackerSpec = TrackerSpec()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_timing_spelling(cls, data: Any, info: ValidationInfo) -> Any:
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        source = (info.context or {}).get("source", "<latency study>")
+        block = data.get("tracker")
+        block = dict(block) if isinstance(block, dict) else ({} if block is None else block)
+        if "period_ms" in data and isinstance(block, dict):
+            period = data.pop("period_ms")
+            warn_deprecated(
+                source, f"trackers[{data.get('name')}].period_ms", "trackers[].tracker.period_ms"
+            )
+            if "period_ms" in block:
+                raise ValueError("period_ms: give it once, in tracker.period_ms")
+            if apply_preset(block).get("period_ms") is None:  # a preset's period won before
+                block["period_ms"] = period
+        if isinstance(block, dict) and "latency_ms" in block:
+            if block["latency_ms"] != 0:
+                raise ValueError(
+                    "tracker.latency_ms: the study sets the latency (latencies_spokes); "
+                    "leave it out"
+                )
+            block.pop("latency_ms")
+            warn_deprecated(
+                source, f"trackers[{data.get('name')}].tracker.latency_ms: 0", "leave it out"
+            )
+        if isinstance(block, dict):
+            block["latency_ms"] = 0.0  # the study delays the samples itself
+            data["tracker"] = block
+        return data
 
     @field_validator("tracker")
     @classmethod
     def _untimed(cls, spec: TrackerSpec) -> TrackerSpec:
-        if spec.latency_ms or spec.sample_jitter_ms or spec.latency_jitter_ms:
+        if spec.period_ms is None:
+            raise ValueError("period_ms: required (the tracker's sample period, ms)")
+        if spec.sample_jitter_ms or spec.latency_jitter_ms:
             raise ValueError(
-                "latency_ms, sample_jitter_ms and latency_jitter_ms must be 0 here: the study "
-                "sets the latency (latencies_spokes)"
+                "sample_jitter_ms and latency_jitter_ms must be 0 here: the study sets the "
+                "latency (latencies_spokes)"
             )
         return spec
+
+    @property
+    def period_ms(self) -> float:
+        """The sample period (ms)."""
+        assert self.tracker.period_ms is not None
+        return self.tracker.period_ms
+
+    def config(self) -> TrackerConfig:
+        """The tracker's model, delivering each sample at its time stamp (latency 0)."""
+        return self.tracker.to_config(self.period_ms)
 
 
 class TunedEstimator(StrictModel):
@@ -173,7 +228,7 @@ def load_latency(path: str | Path) -> LatencySpec:
         source=str(path),
         what="latency study",
         extra={"base_dir": base_dir, "source": str(path)},
-        context={"base_dir": base_dir},
+        context={"base_dir": base_dir, "source": str(path)},
     )
     for i, est in enumerate(spec.estimators):
         for params in est.variants():
