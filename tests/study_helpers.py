@@ -22,8 +22,7 @@ def tiny_study(tmp_path: Path, **over) -> Path:
         "name": "tiny",
         "seed": 5,
         "duration_s": 12.0,
-        "sample_period_ms": 20.0,
-        "tracker": {"sigma_mm": 0.1, "sigma_vectors": 0.01},
+        "tracker": {"period_ms": 20.0, "sigma_mm": 0.1, "sigma_vectors": 0.01},
         "traces": [
             {
                 "name": "nod",

@@ -32,9 +32,9 @@
 name: paper_fig1_full
 seed: 20240601
 duration_s: 100.0        # length of each trace (s): 5001 samples at 20 ms (see below)
-sample_period_ms: 20.0
-latency_ms: 20.0         # one period: horizon 1
 tracker:
+  period_ms: 20.0        # one sample per 20 ms "spoke" (see below)
+  latency_ms: 20.0       # one period: horizon 1
   sigma_mm: 0.1          # noise on each point coordinate (mm), as in the paper
   sigma_vectors: 0.01    # noise on each unit orientation-vector coordinate
 traces:

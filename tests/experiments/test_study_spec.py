@@ -137,9 +137,13 @@ def test_the_committed_study_files_are_valid():
             {"sweeps": [{"estimator": "ukf", "param": "nu", "values": ["fast"]}]},
             "not a finite number",
         ),
-        ({"tracker": {"period_ms": 5.0}}, "sample_period_ms"),
-        ({"tracker": {"latency_jitter_ms": 1.0}}, "tracker: latency_jitter_ms: not supported"),
-        ({"sample_period_ms": -1.0}, "sample_period_ms"),
+        ({"sample_period_ms": 5.0}, "sample_period_ms: give it once, as tracker.period_ms"),
+        ({"tracker": {"sigma_mm": 0.1}}, "tracker: period_ms: required"),
+        (
+            {"tracker": {"period_ms": 20.0, "latency_jitter_ms": 1.0}},
+            "tracker: latency_jitter_ms: not supported",
+        ),
+        ({"tracker": {"period_ms": -1.0}}, "tracker.period_ms"),
         (
             {"sweeps": [{"estimator": "ukf", "param": "nu", "values": {"logspace": [1, 2]}}]},
             "logspace",

@@ -124,7 +124,7 @@ def study_summary(
         "source": spec.source,
         "seed": spec.seed,
         "duration_s": spec.duration_s,
-        "sample_period_ms": spec.sample_period_ms,
+        "sample_period_ms": spec.period_ms,
         "latency_ms": spec.latency_s * 1e3,
         "criteria": spec.criteria.model_dump(),
         "columns": list(CRITERIA_COLUMNS),
@@ -151,7 +151,7 @@ def readme_section(spec: StudySpec, summary: dict, folder: str) -> str:
         "## Experiment 1: parameter sensitivity (the paper's Fig. 1)",
         "",
         f"`{spec.source}`: {len(spec.traces)} traces of {spec.duration_s:g} s, one tracker "
-        f"sample per {spec.sample_period_ms:g} ms, latency {summary['latency_ms']:g} ms; "
+        f"sample per {spec.period_ms:g} ms, latency {summary['latency_ms']:g} ms; "
         f"the MFT starts {spec.criteria.settle_s:g} s after each movement "
         f"(warm-up {spec.criteria.warmup_s:g} s). Criterion 1: mean |B x_hat(t) - y(t)| "
         "over the MFT (point rows, mm); criterion 2: standard deviation of the estimates "
@@ -168,10 +168,10 @@ def readme_section(spec: StudySpec, summary: dict, folder: str) -> str:
     for every, labels in sorted(strided.items()):
         lines += [
             f"{', '.join(labels)}: predicted and scored at one sample in {every} "
-            f"({every * spec.sample_period_ms:g} ms apart; `predict_every`). The "
+            f"({every * spec.period_ms:g} ms apart; `predict_every`). The "
             "estimators get every sample; the criteria are estimated from a 1-in-"
             f"{every} sample of the time, the convergence time is resolved to "
-            f"{every * spec.sample_period_ms:g} ms and its moving average holds {every}x "
+            f"{every * spec.period_ms:g} ms and its moving average holds {every}x "
             "fewer estimates; a step is one prediction plus the updates since the previous one.",
             "",
         ]

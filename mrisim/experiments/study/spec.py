@@ -30,6 +30,7 @@ from mrisim.config import (
     validate_model,
 )
 from mrisim.estimators import EstimatorSpec, build_estimator
+from mrisim.experiments.deprecation import warn_deprecated
 from mrisim.motion.model import MotionComponent
 from mrisim.output import study_output_dir
 from mrisim.scenario import TrackerSpec
@@ -151,9 +152,11 @@ class StudySpec(StrictModel):
     name: Label = Field("study", description="label; default output results/NAME")
     seed: Int = Field(0, ge=0, lt=2**63, description="seed of the motion and tracker noise")
     duration_s: PositiveFloat = Field(description="length of every trace (s)")
-    sample_period_ms: PositiveFloat = Field(description="tracker sample period = 'spoke' time")
+    sample_period_ms: PositiveFloat | None = Field(
+        None, description="deprecated: tracker.period_ms", exclude=True
+    )
     latency_ms: NonNegativeFloat | None = Field(
-        None, description="delivery delay; default one period"
+        None, description="deprecated: tracker.latency_ms", exclude=True
     )
     tracker: TrackerSpec = TrackerSpec()
     traces: list[StudyTrace] = Field(min_length=1)
@@ -175,11 +178,38 @@ class StudySpec(StrictModel):
     base_dir: Path | None = Field(None, exclude=True)
     source: str | None = Field(None, exclude=True)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _old_timing_spelling(cls, data: Any, info: ValidationInfo) -> Any:
+        """``sample_period_ms`` / ``latency_ms`` at the top level: moved into ``tracker``."""
+        if not isinstance(data, dict):
+            return data
+        old = [k for k in ("sample_period_ms", "latency_ms") if k in data]
+        if not old:
+            return data
+        data = dict(data)
+        block = data.get("tracker")
+        block = dict(block) if isinstance(block, dict) else ({} if block is None else block)
+        if not isinstance(block, dict):
+            return data
+        source = (info.context or {}).get("source", "<study>")
+        for key, new in (("sample_period_ms", "period_ms"), ("latency_ms", "latency_ms")):
+            if key not in data:
+                continue
+            warn_deprecated(source, key, f"tracker.{new}")
+            if new in block:
+                raise ValueError(
+                    f"{key}: give it once, as tracker.{new} ({key} is its old spelling)"
+                )
+            block[new] = data[key]
+        data["tracker"] = block
+        return data
+
     @field_validator("tracker")
     @classmethod
-    def _no_tracker_timing(cls, spec: TrackerSpec) -> TrackerSpec:
-        if spec.period_ms is not None or spec.latency_ms is not None:
-            raise ValueError("set sample_period_ms and latency_ms at the top level, not here")
+    def _timed_tracker(cls, spec: TrackerSpec) -> TrackerSpec:
+        if spec.period_ms is None:
+            raise ValueError("period_ms: required (the tracker's sample period = 'spoke' time, ms)")
         jittered = [
             k
             for k in ("sample_jitter_ms", "latency_jitter_ms", "clock_offset_ms")
@@ -198,16 +228,15 @@ class StudySpec(StrictModel):
         require_unique([t.name for t in traces], "trace names")
         return traces
 
-    @field_validator("sample_period_ms")
-    @classmethod
-    def _not_too_many_samples(cls, period_ms: float, info: ValidationInfo) -> float:
-        duration_s = info.data.get("duration_s")
-        if duration_s is not None and duration_s / (period_ms / 1e3) > MAX_SAMPLES:
+    @model_validator(mode="after")
+    def _not_too_many_samples(self) -> StudySpec:
+        n_samples = self.duration_s / self.period_s
+        if n_samples > MAX_SAMPLES:
             raise ValueError(
-                f"duration_s / sample_period gives {duration_s / (period_ms / 1e3):.0f} samples; "
+                f"tracker.period_ms: duration_s / period gives {n_samples:.0f} samples; "
                 f"allowed: <= {MAX_SAMPLES}"
             )
-        return period_ms
+        return self
 
     @field_validator("sweeps")
     @classmethod
@@ -233,18 +262,25 @@ class StudySpec(StrictModel):
         return plots
 
     @property
+    def period_ms(self) -> float:
+        """Sample period (ms): ``tracker.period_ms``."""
+        assert self.tracker.period_ms is not None  # the validator requires it
+        return self.tracker.period_ms
+
+    @property
     def period_s(self) -> float:
         """Sample period (s)."""
-        return self.sample_period_ms / 1e3
+        return self.period_ms / 1e3
 
     @property
     def latency_s(self) -> float:
-        """Delivery delay (s); one period by default."""
-        return self.period_s if self.latency_ms is None else self.latency_ms / 1e3
+        """Delivery delay (s): ``tracker.latency_ms``, one period by default."""
+        latency_ms = self.tracker.latency_ms
+        return self.period_s if latency_ms is None else latency_ms / 1e3
 
     def tracker_config(self) -> TrackerConfig:
         """The tracker with the study's period and latency."""
-        config = self.tracker.to_config(self.sample_period_ms)
+        config = self.tracker.to_config(self.period_ms)
         return replace(config, period_s=self.period_s, latency_s=self.latency_s)
 
     def output_dir(self) -> Path:
@@ -375,7 +411,7 @@ def parse_study(data: Any, *, source: str = "<study>", base_dir: Path | None = N
         source=source,
         what="study",
         extra={"base_dir": base_dir, "source": source},
-        context={"base_dir": base_dir},
+        context={"base_dir": base_dir, "source": source},
     )
     for variant in study_variants(spec):
         build_estimator(variant.estimator, where=f"{source}: {variant.where}", search_dir=base_dir)
