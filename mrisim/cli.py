@@ -59,18 +59,20 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("--out", type=Path, help="output folder to check (default results/NAME)")
     command("list", "list the estimators, tracker presets and phantoms")
     command("warmup", "compile the numba kernels into their cache (once per install)")
-    sw = command("sweep", "run a grid of scenario overrides into one table")
-    sw.add_argument("sweep", type=Path, help="sweep YAML file")
-    sw.add_argument("--out", type=Path, help="table (CSV) to write (default: the file's output)")
-    sw.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
-    sw.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    sw.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    st = command("study", "run a tracking-only parameter study (the paper's Fig. 1)")
-    st.add_argument("study", type=Path, help="study YAML file")
-    st.add_argument("--out", type=Path, help="output folder (default results/NAME)")
-    st.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
-    st.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    st.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    experiments = {
+        "sweep": ("run a grid of scenario overrides into one table", "sweep YAML file"),
+        "study": ("run a tracking-only parameter study (the paper's Fig. 1)", "study YAML file"),
+        "robustness": (
+            "run a robustness study (realism factors, presets)",
+            "robustness study YAML file",
+        ),
+        "latency": (
+            "run a latency study (pose error against prediction horizon)",
+            "latency study YAML file",
+        ),
+    }
+    for name, (help_text, file_help) in experiments.items():
+        _experiment_options(command(name, help_text), file_help)
     tr = command("trace", "summarize a motion recording (any replay format)")
     tr.add_argument("file", type=Path, help="motion file in a replay format")
     tr.add_argument("--format", help="file format (default: guessed from the file)")
@@ -78,23 +80,23 @@ def _parser() -> argparse.ArgumentParser:
     tr.add_argument("--plot", type=Path, help="write a plot of the motion to this PNG")
     tr.add_argument("--to-csv", type=Path, help="write the motion as mrisim's trace CSV")
     tr.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    rb = command("robustness", "run a robustness study (realism factors, presets)")
-    rb.add_argument("study", type=Path, help="robustness study YAML file")
-    rb.add_argument("--out", type=Path, help="output folder (default the file's output)")
-    rb.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
-    rb.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    rb.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    lt = command("latency", "run a latency study (pose error against prediction horizon)")
-    lt.add_argument("study", type=Path, help="latency study YAML file")
-    lt.add_argument("--out", type=Path, help="output folder (default the file's output)")
-    lt.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    lt.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     fig = command("figures", "regenerate every image and table under results/")
     fig.add_argument("--scenarios", type=Path, default=Path("scenarios"))
     fig.add_argument("--results", type=Path, default=Path("results"))
     fig.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     fig.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     return p
+
+
+def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
+    """The one set of options of ``sweep``, ``study``, ``robustness`` and ``latency``."""
+    sub.add_argument("file", type=Path, help=file_help)
+    sub.add_argument(
+        "--out", type=Path, help="output folder (default: the file's output, else results/NAME)"
+    )
+    sub.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
+    sub.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    sub.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -180,44 +182,43 @@ def _cmd_warmup(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_sweep(args: argparse.Namespace) -> int:
-    from mrisim.experiments.sweep import load_sweep, run_sweep
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    """``sweep``, ``study``, ``robustness``, ``latency``: the one runner on the file."""
+    from mrisim.experiments.runner import run_experiment
 
     _check_workers(args.workers)
-    spec = load_sweep(args.sweep)
     start = time.perf_counter()
-    outcome = run_sweep(
-        spec,
+    experiment = _experiment_kind(args.command).load(args.file)
+    result = run_experiment(
+        experiment,
         out=args.out,
         scheduler=args.scheduler,
         workers=args.workers,
         progress=not args.no_progress,
+        t_start=start,
     )
-    wall_s = time.perf_counter() - start
-    rate = f", {outcome.n_run / wall_s:.2f} points/s" if outcome.n_run else ""
-    print(
-        f"{outcome.path}: {outcome.n_run} points run, {outcome.n_skipped} already done, "
-        f"{len(outcome.failures)} failed ({wall_s:.1f} s{rate})"
-    )
-    for message in outcome.failures:
+    failures = getattr(result, "failures", [])  # a sweep's failed points
+    for message in failures:
         print(f"mrisim: {message}", file=sys.stderr)
-    return EXIT_FAILED if outcome.failures else 0
+    return EXIT_FAILED if failures else 0
 
 
-def _run_study_file(run, args: argparse.Namespace, what: str, **options: object) -> int:  # noqa: ANN001
-    """Run a study file with ``run`` (study, robustness or latency) and print its wall time."""
-    _check_workers(args.workers)
-    start = time.perf_counter()
-    progress = not args.no_progress
-    run(args.study, out_dir=args.out, workers=args.workers, progress=progress, **options)
-    print(f"{args.study}: {what} done in {time.perf_counter() - start:.1f} s")
-    return 0
+def _experiment_kind(command: str):  # noqa: ANN202 - one of four classes
+    if command == "sweep":
+        from mrisim.experiments.sweep import SweepExperiment
 
+        return SweepExperiment
+    if command == "study":
+        from mrisim.experiments.study.run import StudyExperiment
 
-def _cmd_study(args: argparse.Namespace) -> int:
-    from mrisim.experiments.study import run_study
+        return StudyExperiment
+    if command == "robustness":
+        from mrisim.experiments.robustness.run import RobustnessExperiment
 
-    return _run_study_file(run_study, args, "study", scheduler=args.scheduler)
+        return RobustnessExperiment
+    from mrisim.experiments.latency.run import LatencyExperiment
+
+    return LatencyExperiment
 
 
 def _cmd_trace(args: argparse.Namespace) -> int:
@@ -245,18 +246,6 @@ def _cmd_trace(args: argparse.Namespace) -> int:
         write_mrisim_csv(rec, csv_out)
     print(json.dumps(summary.to_json()) if args.json else format_summary(summary))
     return 0
-
-
-def _cmd_robustness(args: argparse.Namespace) -> int:
-    from mrisim.experiments.robustness import run_robustness
-
-    return _run_study_file(run_robustness, args, "robustness study", scheduler=args.scheduler)
-
-
-def _cmd_latency(args: argparse.Namespace) -> int:
-    from mrisim.experiments.latency import run_latency
-
-    return _run_study_file(run_latency, args, "latency study")
 
 
 def _check_workers(workers: int | None) -> None:
@@ -294,10 +283,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _cmd_run,
         "validate": _cmd_validate,
         "list": _cmd_list,
-        "sweep": _cmd_sweep,
-        "study": _cmd_study,
-        "robustness": _cmd_robustness,
-        "latency": _cmd_latency,
+        "sweep": _cmd_experiment,
+        "study": _cmd_experiment,
+        "robustness": _cmd_experiment,
+        "latency": _cmd_experiment,
         "figures": _cmd_figures,
         "trace": _cmd_trace,
         "warmup": _cmd_warmup,

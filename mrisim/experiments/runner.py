@@ -36,6 +36,7 @@ __all__ = [
     "Experiment",
     "RunContext",
     "Results",
+    "output_folder",
     "run_experiment",
 ]
 
@@ -131,8 +132,11 @@ class Experiment(Protocol):
     def name(self) -> str:
         """The experiment's name (the file's ``name``)."""
 
-    def default_output(self) -> tuple[Path, str]:
-        """The output folder without ``--out`` and what names it (for messages)."""
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """The output folder, ``out`` (``--out DIR``) or the file's, and what names it.
+
+        Most experiments return :func:`output_folder`'s answer.
+        """
 
     def check_output(self, ctx: RunContext) -> None:
         """Refuse an output the experiment may not write (one-line MrisimInputError)."""
@@ -148,6 +152,18 @@ class Experiment(Protocol):
 
     def closing_line(self, rows: Sequence[Any], result: Any, ctx: RunContext) -> str:
         """What was done, after ``[KIND NAME]``: ``"19 settings (..., 2 workers)"``."""
+
+
+def output_folder(out: Path | None, default: Path, *, source: str | None) -> tuple[Path, str]:
+    """The one output rule: ``--out DIR`` if given, else the file's own folder.
+
+    ``default`` is the file's ``output`` relative to the file, else
+    ``results/NAME`` (:func:`mrisim.output.study_output_dir`). Returns the
+    folder and what names it, for messages.
+    """
+    if out is not None:
+        return out, "--out"
+    return default, f"{source}: output"
 
 
 def run_experiment(
@@ -189,7 +205,7 @@ def run_experiment(
         A bad file or an output that may not be written, before anything runs.
     """
     t_start = time.perf_counter() if t_start is None else t_start
-    folder, where = (Path(out), "--out") if out is not None else experiment.default_output()
+    folder, where = experiment.output(None if out is None else Path(out))
     if experiment.atomic:
         folder = check_output_dir(folder, where=where)  # before anything is run
     ctx = RunContext(folder, where, scheduler, workers, progress, t_start)

@@ -65,7 +65,6 @@ __all__ = [
     "SweepExperiment",
     "SweepRow",
     "point_rows",
-    "sweep_table",
     "load_sweep",
     "grid_points",
     "apply_override",
@@ -374,30 +373,9 @@ def _rewrite(path: Path, rows: list[dict[str, str]], columns: list[str]) -> None
         raise
 
 
-def _deprecated_table_out(out: Path) -> bool:
+def _names_the_table(out: Path) -> bool:
     """Whether ``--out`` names the table itself (the old spelling), not its folder."""
     return out.suffix.lower() == ".csv" and not out.is_dir()
-
-
-def sweep_table(spec: SweepSpec, out: str | Path | None) -> tuple[Path, str]:
-    """The table a sweep writes and what names it (for messages).
-
-    ``out`` is the folder (``--out DIR``): the table goes inside it with the
-    file name of the sweep's ``output`` (default ``sweep.csv``). An ``out``
-    ending in ``.csv`` is the table itself: the old spelling, accepted for one
-    release with a one-line deprecation message.
-    """
-    if out is None:
-        return spec.output_path(), f"sweep {spec.name}: output"
-    out = Path(out)
-    if _deprecated_table_out(out):
-        warn_deprecated(
-            "--out",
-            f"a table file ({out.name})",
-            f"its folder (--out {out.parent}; the table keeps the name {spec.output_path().name})",
-        )
-        return out, "--out"
-    return out / spec.output_path().name, "--out"
 
 
 class SweepExperiment:
@@ -411,10 +389,10 @@ class SweepExperiment:
     kind: ClassVar[str] = "sweep"
     atomic: ClassVar[bool] = False
 
-    def __init__(self, spec: SweepSpec, *, fresh: bool = False, table: Path | None = None):
+    def __init__(self, spec: SweepSpec, *, fresh: bool = False):
         self.spec = spec
         self.fresh = fresh
-        self.table = table
+        self.table: Path | None = None
         self.outcome: SweepOutcome | None = None
         base_path = (spec.base_dir or Path.cwd()) / spec.scenario
         if not base_path.is_file():
@@ -440,9 +418,24 @@ class SweepExperiment:
         """The sweep's name."""
         return self.spec.name
 
-    def default_output(self) -> tuple[Path, str]:
-        """The folder of the file's ``output`` (``results/NAME``)."""
-        return self.spec.output_path().parent, f"sweep {self.spec.name}: output"
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """``--out DIR``, else the folder of the file's ``output`` (``results/NAME``).
+
+        The table goes inside the folder under the file name of the sweep's
+        ``output`` (default ``sweep.csv``). An ``out`` ending in ``.csv`` is the
+        table itself: the old spelling, accepted for one release with a
+        one-line deprecation message.
+        """
+        name = self.spec.output_path().name
+        if out is not None and _names_the_table(out):
+            warn_deprecated(
+                "--out", f"the table {out}", f"its folder, --out {out.parent} (table {name})"
+            )
+            self.table = out
+            return out.parent, "--out"
+        if out is None:
+            return self.spec.output_path().parent, f"sweep {self.spec.name}: output"
+        return out, "--out"
 
     def check_output(self, ctx: RunContext) -> None:
         """The table must be writable, and this sweep's table if it exists."""
@@ -549,11 +542,7 @@ def run_sweep(
         write, or a table it cannot write; nothing is run.
     """
     t_start = time.perf_counter()
-    table = None
-    if out is not None and _deprecated_table_out(Path(out)):
-        table, _ = sweep_table(spec, out)
-        out = table.parent
-    experiment = SweepExperiment.load(spec, fresh=fresh, table=table)
+    experiment = SweepExperiment.load(spec, fresh=fresh)
     return run_experiment(
         experiment,
         out=out,

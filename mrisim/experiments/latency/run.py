@@ -44,7 +44,7 @@ from mrisim.experiments.latency.report import (
     write_rows_csv,
 )
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
-from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
+from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
 from mrisim.experiments.traces import track_motion, tracker_samples
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors
@@ -319,9 +319,9 @@ class LatencyExperiment:
         """The study's name."""
         return self.spec.name
 
-    def default_output(self) -> tuple[Path, str]:
-        """The file's ``output``, else results/NAME."""
-        return self.spec.output_dir(), f"{self.spec.source}: output"
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """``--out DIR``, else the file's ``output``, else results/NAME."""
+        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
 
     def check_output(self, ctx: RunContext) -> None:
         """Nothing beyond the runner's folder check."""

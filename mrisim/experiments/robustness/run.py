@@ -38,7 +38,7 @@ from mrisim.experiments.robustness.spec import (
     factor_x,
     load_robustness,
 )
-from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
+from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
 from mrisim.experiments.sweep import apply_override
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import METRIC_COLUMNS
@@ -288,9 +288,9 @@ class RobustnessExperiment:
         """The study's name."""
         return self.spec.name
 
-    def default_output(self) -> tuple[Path, str]:
-        """The file's ``output``, else results/NAME."""
-        return self.spec.output_dir(), f"{self.spec.source}: output"
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """``--out DIR``, else the file's ``output``, else results/NAME."""
+        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
 
     def check_output(self, ctx: RunContext) -> None:
         """Nothing beyond the runner's folder check."""

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
-from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
+from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
 from mrisim.experiments.study.criteria import Estimates, criteria_row
 from mrisim.experiments.study.figures import tracking_figures, tradeoff_figure
 from mrisim.experiments.study.report import (
@@ -98,9 +98,9 @@ class StudyExperiment:
         """The study's name."""
         return self.spec.name
 
-    def default_output(self) -> tuple[Path, str]:
-        """The file's ``output``, else results/NAME."""
-        return self.spec.output_dir(), f"{self.spec.source}: output"
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """``--out DIR``, else the file's ``output``, else results/NAME."""
+        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
 
     def check_output(self, ctx: RunContext) -> None:
         """Nothing beyond the runner's folder check."""
