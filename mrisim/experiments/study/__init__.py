@@ -21,6 +21,7 @@ the convergence time after it). The stages, one module each:
 
 from mrisim.estimators.feed import track
 from mrisim.experiments.study.criteria import (
+    CriteriaRow,
     Segmentation,
     convergence_times,
     criteria_row,
@@ -59,6 +60,7 @@ __all__ = [
     "CriteriaSpec",
     "EstimatorVariant",
     "Segmentation",
+    "CriteriaRow",
     "SimulatedTrace",
     "CRITERIA_COLUMNS",
     "load_study",

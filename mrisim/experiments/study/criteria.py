@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -59,6 +59,7 @@ __all__ = [
     "criterion2_std",
     "noise_free_poses",
     "convergence_times",
+    "CriteriaRow",
     "criteria_row",
 ]
 
@@ -292,9 +293,42 @@ class ScoredTrace(Protocol):
     def seg(self) -> Segmentation: ...
 
 
+@dataclass(frozen=True)
+class CriteriaRow:
+    """The criteria of one variant on one trace: a row of ``criteria.csv`` plus JSON extras.
+
+    The fields up to ``step_median_ms`` are the CSV's columns
+    (:data:`~mrisim.experiments.study.report.CRITERIA_COLUMNS`), in order; the
+    rest go to ``criteria.json`` only.
+    """
+
+    trace: str
+    estimator: str
+    param: str
+    value: int | float | None
+    crit1_mae_mm: float
+    crit2_std_mm: float
+    crit2_std_deg: float
+    motion_rot_err_deg: float
+    motion_trans_err_mm: float
+    convergence_s: float
+    step_median_ms: float
+    # extras, JSON only
+    crit1_mae_vectors: float
+    convergence_each_s: list[float]
+    mft_rot_err_deg: float
+    mft_trans_err_mm: float
+    predict_every: int
+    n_scored: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """The row as a mapping of column -> value, in field order (what the reports read)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
 def criteria_row(
     trace: ScoredTrace, variant: EstimatorVariant, estimates: Estimates, criteria: CriteriaSpec
-) -> dict[str, Any]:
+) -> CriteriaRow:
     """The criteria of one variant on one trace, as a row of ``criteria.csv`` (plus extras).
 
     ``trace`` is the trace as the variant was scored (every
@@ -310,25 +344,24 @@ def criteria_row(
         trace.t_s, trace.rot_ref, trace.d_ref_mm, rot_hat, d_hat, seg, criteria
     )
     moving = seg.moving
-    return {
-        "trace": trace.name,
-        "estimator": variant.label,
-        "param": variant.param,
-        "value": variant.value,
-        "crit1_mae_mm": criterion1_mae(pred[:, :n_point_rows], trace.y[:, :n_point_rows], seg.mft),
-        "crit2_std_mm": std_mm,
-        "crit2_std_deg": std_deg,
-        "motion_rot_err_deg": float(rot_err[moving].mean()) if moving.any() else math.nan,
-        "motion_trans_err_mm": float(tr_err[moving].mean()) if moving.any() else math.nan,
-        "convergence_s": float(np.median(conv)) if conv else math.nan,
-        "step_median_ms": float(np.median(step_ms)),
-        # extras, JSON only
-        "crit1_mae_vectors": criterion1_mae(
+    return CriteriaRow(
+        trace=trace.name,
+        estimator=variant.label,
+        param=variant.param,
+        value=variant.value,
+        crit1_mae_mm=criterion1_mae(pred[:, :n_point_rows], trace.y[:, :n_point_rows], seg.mft),
+        crit2_std_mm=std_mm,
+        crit2_std_deg=std_deg,
+        motion_rot_err_deg=float(rot_err[moving].mean()) if moving.any() else math.nan,
+        motion_trans_err_mm=float(tr_err[moving].mean()) if moving.any() else math.nan,
+        convergence_s=float(np.median(conv)) if conv else math.nan,
+        step_median_ms=float(np.median(step_ms)),
+        crit1_mae_vectors=criterion1_mae(
             pred[:, n_point_rows:], trace.y[:, n_point_rows:], seg.mft
         ),
-        "convergence_each_s": conv,
-        "mft_rot_err_deg": float(rot_err[seg.mft].mean()) if seg.mft.any() else math.nan,
-        "mft_trans_err_mm": float(tr_err[seg.mft].mean()) if seg.mft.any() else math.nan,
-        "predict_every": variant.predict_every,
-        "n_scored": int(trace.t_s.size),
-    }
+        convergence_each_s=conv,
+        mft_rot_err_deg=float(rot_err[seg.mft].mean()) if seg.mft.any() else math.nan,
+        mft_trans_err_mm=float(tr_err[seg.mft].mean()) if seg.mft.any() else math.nan,
+        predict_every=variant.predict_every,
+        n_scored=int(trace.t_s.size),
+    )

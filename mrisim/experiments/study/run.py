@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
 from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
-from mrisim.experiments.study.criteria import Estimates, criteria_row
+from mrisim.experiments.study.criteria import CriteriaRow, Estimates, criteria_row
 from mrisim.experiments.study.figures import tracking_figures, tradeoff_figure
 from mrisim.experiments.study.report import (
     format_criteria_table,
@@ -134,9 +134,9 @@ class StudyExperiment:
         self.track_s = time.perf_counter() - t_track
         self.n_jobs = len(jobs)
 
-    def rows(self) -> list[dict[str, Any]]:
+    def rows(self) -> list[CriteriaRow]:
         """One criteria row per trace and variant, in file order."""
-        self.by_key = {
+        by_key = {
             (tr.name, v.label, v.value): criteria_row(
                 self.scored[tr.name][v.predict_every],
                 v,
@@ -146,20 +146,20 @@ class StudyExperiment:
             for tr in self.traces
             for v in self.variants
         }
-        return [
-            self.by_key[(tr.name, v.label, v.value)] for tr in self.traces for v in self.variants
-        ]
+        self.by_key = {key: row.as_dict() for key, row in by_key.items()}
+        return [by_key[(tr.name, v.label, v.value)] for tr in self.traces for v in self.variants]
 
     def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> dict:
         """``criteria.csv``, the figures, ``criteria.json`` and ``README_section.md``."""
         spec = self.spec
-        write_criteria_csv(folder / "criteria.csv", list(rows))
+        table = [row.as_dict() for row in rows]
+        write_criteria_csv(folder / "criteria.csv", table)
         tradeoff_figure(folder / "tradeoff.png", spec, self.variants, self.by_key)
         plots = tracking_figures(folder, spec, self.scored, self.results, self.by_key)
         summary = study_summary(
             spec,
             self.traces,
-            list(rows),
+            table,
             ["tradeoff.png", *plots],
             wall_s=ctx.wall_s(),
             track_s=self.track_s,
