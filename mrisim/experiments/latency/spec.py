@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import Field, ValidationInfo, field_validator, model_validator
+from pydantic import BeforeValidator, Field, ValidationInfo, field_validator, model_validator
 
 from mrisim.config import (
     GridValues,
@@ -15,6 +15,7 @@ from mrisim.config import (
     NonNegativeFloat,
     PositiveFloat,
     StrictModel,
+    expand_values,
     load_yaml,
     require_unique,
     validate_model,
@@ -26,6 +27,9 @@ from mrisim.output import study_output_dir
 from mrisim.scenario import TrackerSpec
 from mrisim.tracker.model import TrackerConfig
 from mrisim.tracker.presets import apply_preset
+
+#: Latencies in spokes: whole numbers, in the one grid syntax (a list, or {range: [...]}).
+Spokes = Annotated[list[Int], BeforeValidator(expand_values)]
 
 __all__ = ["LatencyTracker", "TunedEstimator", "ImagingSpec", "LatencySpec", "load_latency"]
 
@@ -135,7 +139,7 @@ class ImagingSpec(StrictModel):
     """The imaging part: a scenario run at a few latencies with the tuned estimators."""
 
     scenario: str = Field(description="base scenario file, relative to the study file")
-    latencies_spokes: list[Int] = Field(min_length=1)
+    latencies_spokes: Spokes = Field(min_length=1)
 
 
 class LatencySpec(StrictModel):
@@ -145,7 +149,7 @@ class LatencySpec(StrictModel):
     seed: Int = Field(0, ge=0, lt=2**63)
     duration_s: PositiveFloat = Field(description="length of every trace (s)")
     spoke_ms: PositiveFloat = Field(description="the spoke time TR (ms)")
-    latencies_spokes: list[Int] = Field(min_length=1, description="latencies (spokes)")
+    latencies_spokes: Spokes = Field(min_length=1, description="latencies (spokes)")
     warmup_s: NonNegativeFloat = Field(3.0, description="not scored at the start (s)")
     trackers: list[LatencyTracker] = Field(min_length=1)
     recordings: list[StudyTrace] = Field(min_length=2, description="real recordings")
