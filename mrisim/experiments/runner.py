@@ -128,6 +128,10 @@ class Experiment(Protocol):
     kind: ClassVar[str]
     atomic: ClassVar[bool]
 
+    @classmethod
+    def load(cls, source: str | Path) -> Experiment:
+        """Read and validate the file; every setting is checked before anything runs."""
+
     @property
     def name(self) -> str:
         """The experiment's name (the file's ``name``)."""
