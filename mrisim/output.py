@@ -38,6 +38,7 @@ __all__ = [
     "atomic_output_dir",
     "run_output_dir",
     "study_output_dir",
+    "record_file",
 ]
 
 #: The file that marks a folder as mrisim's output and lists what mrisim wrote there.
@@ -172,6 +173,29 @@ def atomic_output_dir(out_dir: str | Path, *, kind: str, where: str = "--out") -
     tmp.rename(out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def record_file(path: str | Path) -> None:
+    """List a file mrisim wrote in the marker of the mrisim folder it lies in.
+
+    A sweep's table or a seed summary written into a run's folder
+    (``results/paper_fig2_slice/seeds.csv``) is then mrisim's there: the next
+    run or ``mrisim figures`` may replace the folder instead of refusing it as
+    holding a foreign file. A folder without a marker is left as it is (the
+    file is the user's to keep).
+    """
+    p = Path(path).resolve()
+    marker = p.parent / MARKER
+    try:
+        data = json.loads(marker.read_text(encoding="utf-8"))
+        files = list(data["files"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if p.name not in files:
+        data["files"] = sorted([*files, p.name])
+        tmp = marker.with_name(f"{MARKER}.tmp")
+        tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+        tmp.replace(marker)
 
 
 #: Where results go by default: ``results/NAME`` under the current folder.

@@ -1,5 +1,6 @@
 """The output rule: mrisim writes only new, empty or its own folders, and refuses the rest."""
 
+import json
 import os
 import stat
 
@@ -7,7 +8,7 @@ import pytest
 
 from mrisim.cli import main
 from mrisim.errors import MrisimInputError
-from mrisim.output import MARKER, atomic_output_dir, check_output_dir
+from mrisim.output import MARKER, atomic_output_dir, check_output_dir, record_file
 
 
 @pytest.fixture
@@ -139,3 +140,26 @@ def test_a_failing_body_leaves_the_old_folder_and_no_partial(tmp_path):
         raise KeyboardInterrupt
     assert (out / "a.txt").read_text() == "1"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["res"]
+
+
+def test_a_file_recorded_in_a_run_folder_is_mrisims_there(tmp_path):
+    """A sweep table written into a run folder: refused as foreign until recorded."""
+    with atomic_output_dir(tmp_path / "run", kind="run") as folder:
+        (folder / "metrics.json").write_text("{}")
+    table = tmp_path / "run" / "seeds.csv"
+    table.write_text("seed\n0\n")
+    with pytest.raises(MrisimInputError, match="seeds.csv"):
+        check_output_dir(tmp_path / "run")
+    record_file(table)
+    record_file(table)  # once only
+    assert check_output_dir(tmp_path / "run") == (tmp_path / "run").resolve()
+    listed = json.loads((tmp_path / "run" / MARKER).read_text())["files"]
+    assert listed == ["metrics.json", "seeds.csv"]
+
+
+def test_a_file_in_a_folder_without_a_marker_stays_the_users(tmp_path):
+    (tmp_path / "mine.csv").write_text("a\n")
+    record_file(tmp_path / "mine.csv")
+    assert not (tmp_path / MARKER).exists()
+    with pytest.raises(MrisimInputError, match="mine.csv"):
+        check_output_dir(tmp_path)

@@ -54,7 +54,7 @@ from mrisim.estimators.registry import label_of
 from mrisim.experiments.deprecation import warn_deprecated
 from mrisim.experiments.points import PointResult, run_point
 from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
-from mrisim.output import check_writable_file
+from mrisim.output import check_writable_file, record_file
 from mrisim.run.builder import check_scenario
 from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
 from mrisim.scenario import Scenario, parse_scenario
@@ -499,6 +499,7 @@ class SweepExperiment:
     def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> SweepOutcome:
         """What was run (the table is complete already)."""
         assert self.table is not None
+        record_file(self.table)
         n_points = len(self.points)
         return SweepOutcome(self.table, self.n_todo, n_points - self.n_todo, self.failures)
 

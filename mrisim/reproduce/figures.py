@@ -25,7 +25,7 @@ from mrisim.experiments.robustness import load_robustness, run_robustness
 from mrisim.experiments.statistics import summarise_seed_table
 from mrisim.experiments.study import load_study, run_study
 from mrisim.experiments.sweep import load_sweep, run_sweep
-from mrisim.output import check_output_dir, check_writable_file
+from mrisim.output import check_output_dir, check_writable_file, record_file, run_output_dir
 from mrisim.reproduce.readme import check_report_writable, write_results_readme
 from mrisim.run.builder import check_scenario, load_scenario, run_scenario
 from mrisim.run.folder import write_json, write_run
@@ -68,14 +68,23 @@ def regenerate(
     latency_files = sorted((scenarios_dir / "latency").glob("*.yaml"))
     latency = [(p, load_latency(p)) for p in latency_files]
     for scenario in scenarios:  # ... and that every output may be written
-        out = check_output_dir(results_dir / scenario.name, where=f"{scenario.source}: output")
+        out = check_output_dir(
+            run_output_dir(scenario.name, results_dir=results_dir),
+            where=f"{scenario.source}: output",
+        )
         check_scenario(scenario, output_dir=out)
     for _, study in studies:
-        check_output_dir(results_dir / study.name, where=f"{study.source}: output")
+        check_output_dir(
+            run_output_dir(study.name, results_dir=results_dir), where=f"{study.source}: output"
+        )
     for _, rspec in robustness:
-        check_output_dir(results_dir / rspec.name, where=f"{rspec.source}: output")
+        check_output_dir(
+            run_output_dir(rspec.name, results_dir=results_dir), where=f"{rspec.source}: output"
+        )
     for _, lspec in latency:
-        check_output_dir(results_dir / lspec.name, where=f"{lspec.source}: output")
+        check_output_dir(
+            run_output_dir(lspec.name, results_dir=results_dir), where=f"{lspec.source}: output"
+        )
     for spec in sweeps:
         check_writable_file(spec.output_path(), where=f"sweep {spec.name}: output")
     check_report_writable(results_dir)
@@ -83,7 +92,7 @@ def regenerate(
     for scenario in scenarios:
         t = time.perf_counter()
         run = run_scenario(scenario, progress=progress)
-        write_run(run, results_dir / scenario.name)
+        write_run(run, run_output_dir(scenario.name, results_dir=results_dir))
         _stage(timings, f"scenario {scenario.name}", t)
 
     for spec in sweeps:
@@ -96,22 +105,38 @@ def regenerate(
         if "seed" in spec.grid:
             summary_path = table.with_name(f"{table.stem}_summary.json")
             write_json(summary_path, summarise_seed_table(table))
+            record_file(summary_path)
             base = load_scenario((spec.base_dir or Path.cwd()) / spec.scenario)
             seed_summaries[base.name] = summary_path
 
     for path, study in studies:
         t = time.perf_counter()
-        run_study(path, out_dir=results_dir / study.name, workers=workers, progress=progress)
+        run_study(
+            path,
+            out_dir=run_output_dir(study.name, results_dir=results_dir),
+            workers=workers,
+            progress=progress,
+        )
         _stage(timings, f"study {study.name}", t)
 
     for path, rspec in robustness:
         t = time.perf_counter()
-        run_robustness(path, out_dir=results_dir / rspec.name, workers=workers, progress=progress)
+        run_robustness(
+            path,
+            out_dir=run_output_dir(rspec.name, results_dir=results_dir),
+            workers=workers,
+            progress=progress,
+        )
         _stage(timings, f"robustness {rspec.name}", t)
 
     for path, lspec in latency:
         t = time.perf_counter()
-        run_latency(path, out_dir=results_dir / lspec.name, workers=workers, progress=progress)
+        run_latency(
+            path,
+            out_dir=run_output_dir(lspec.name, results_dir=results_dir),
+            workers=workers,
+            progress=progress,
+        )
         _stage(timings, f"latency {lspec.name}", t)
 
     timings["total"] = round(time.perf_counter() - t_all, 1)
