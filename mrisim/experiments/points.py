@@ -13,8 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mrisim.run.builder import run_scenario
-from mrisim.scenario import parse_scenario
+from mrisim.run.builder import parse_scenario, run_scenario
 
 __all__ = ["PointResult", "run_point"]
 

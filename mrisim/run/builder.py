@@ -6,8 +6,11 @@ motion, tracker samples, the :class:`~mrisim.scanner.scanner.Scanner`
 (trajectory, signal model, receive chain), reconstructor, coil combiner,
 estimators and the hybrid pass's options; :func:`check_scenario` is
 everything ``run`` (and ``validate``) rejects; :func:`run_scenario` checks,
-prepares and runs (:func:`mrisim.run.simulation.simulate`). Nothing else in
-the package outside the experiment specs reads scenario models.
+prepares and runs (:func:`mrisim.run.simulation.simulate`). It is also the
+door to scenario files for the rest of the package (:func:`load_scenario`,
+:func:`parse_scenario`, re-exported): nothing else outside the experiment
+specs imports :mod:`mrisim.scenario`, and the scanner, physics and recon
+modules never see a scenario model.
 """
 
 from __future__ import annotations
@@ -37,7 +40,13 @@ from mrisim.scanner.scanner import Scanner
 from mrisim.scanner.slice_physics import MotionFreeSlice, SlicePhysics
 from mrisim.scanner.spoke_physics import PlanarPhysics, SpokePhysics
 from mrisim.scanner.trajectory import RadialTrajectory
-from mrisim.scenario import AcquisitionConfig, RetrospectiveConfig, Scenario, load_scenario
+from mrisim.scenario import (
+    AcquisitionConfig,
+    RetrospectiveConfig,
+    Scenario,
+    load_scenario,
+    parse_scenario,
+)
 from mrisim.tracker.model import simulate_tracking
 from mrisim.tracker.samples import TrackerSample
 
@@ -48,6 +57,7 @@ __all__ = [
     "check_scenario",
     "hybrid_options",
     "load_scenario",
+    "parse_scenario",
     "prepare",
     "run_scenario",
 ]

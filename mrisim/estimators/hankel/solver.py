@@ -23,8 +23,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from mrisim.estimators.hankel.admm_state import AdmmState
+
 if TYPE_CHECKING:
-    from mrisim.estimators.hankel.admm import AdmmState
     from mrisim.estimators.hankel.options import SolverOptions
 
 __all__ = ["Solver", "SolverOutcome", "WarmStart"]

@@ -46,10 +46,9 @@ from mrisim.experiments.latency.report import (
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
 from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
 from mrisim.experiments.traces import track_motion, tracker_samples
-from mrisim.run.builder import run_scenario
+from mrisim.run.builder import parse_scenario, run_scenario
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors
-from mrisim.scenario import parse_scenario
 from mrisim.tracker.samples import TrackerSetup
 
 __all__ = [

@@ -15,40 +15,38 @@ folder: ``table.csv``, ``summary.json``, one figure per factor,
 
 from __future__ import annotations
 
-import copy
 import csv
 import io
 import json
 import time
 from collections.abc import Generator, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
 
 from mrisim.config import load_yaml
-from mrisim.errors import MrisimInputError
 from mrisim.experiments.points import PointResult, run_point
 from mrisim.experiments.robustness.figures import factor_figure, preset_figure, recovery_figure
 from mrisim.experiments.robustness.report import readme_section, summarise
 from mrisim.experiments.robustness.spec import (
+    Point,
     RecoverySpec,
     RobustnessSpec,
+    estimator_labels,
     factor_x,
     load_robustness,
+    study_points,
 )
 from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
-from mrisim.experiments.sweep import apply_override
+from mrisim.run.builder import parse_scenario
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import METRIC_COLUMNS
-from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [
-    "Point",
     "RobustnessRow",
     "RobustnessExperiment",
-    "study_points",
     "run_robustness",
     "recovery_time_s",
     "TABLE_COLUMNS",
@@ -56,80 +54,6 @@ __all__ = [
 
 #: Columns of ``table.csv`` before the metrics.
 TABLE_COLUMNS = ("group", "key", "value", "x", "seed", "estimator", *METRIC_COLUMNS)
-
-
-@dataclass(frozen=True)
-class Point:
-    """One run of the study and where its result is reported.
-
-    Attributes
-    ----------
-    group : str
-        A factor's name, or ``"preset"``.
-    key : str
-        The factor's scenario key, or the preset's name.
-    value : object
-        The factor's value (None for a preset).
-    seed : int
-        The scenario's seed.
-    data : dict
-        The scenario mapping that is run.
-    run_key : str
-        What identifies the run: the resolved scenario (every default filled
-        in), so that equal scenarios, however written, are run once.
-    """
-
-    group: str
-    key: str
-    value: Any
-    seed: int
-    data: dict[str, Any]
-    run_key: str = ""
-
-
-def _estimator_entries(base: dict[str, Any], extra: list) -> list[Any]:
-    return list(base.get("estimators", [])) + [e.model_dump(mode="json") for e in extra]
-
-
-def study_points(spec: RobustnessSpec) -> tuple[list[Point], dict[str, Scenario]]:
-    """Every point of the study and every distinct scenario, validated.
-
-    Raises
-    ------
-    MrisimInputError
-        A point whose scenario is invalid, naming the factor, value and seed.
-    """
-    source = spec.source or "<robustness>"
-    base = load_yaml(spec.scenario_path(), what="scenario")
-    if not isinstance(base, dict):
-        raise MrisimInputError(f"{spec.scenario_path()}: a scenario must be a YAML mapping")
-    points: list[Point] = []
-    for factor in spec.factors:
-        for value in factor.values:
-            for seed in spec.seed_list:
-                data = copy.deepcopy(base)
-                try:
-                    apply_override(data, factor.key, copy.deepcopy(value))
-                except KeyError as exc:
-                    raise MrisimInputError(f"{source}: factors: {exc.args[0]}") from None
-                data["seed"] = seed
-                data["estimators"] = _estimator_entries(base, factor.estimators)
-                points.append(Point(factor.name, factor.key, value, seed, data))
-    for name in spec.presets:
-        for seed in spec.seed_list:
-            data = copy.deepcopy(base)
-            data["tracker"] = {"preset": name}
-            data["seed"] = seed
-            points.append(Point("preset", name, None, seed, data))
-    scenarios: dict[str, Scenario] = {}
-    keyed = []
-    for p in points:
-        where = f"{source} ({p.group} {p.key}={p.value}, seed {p.seed})"
-        scenario = parse_scenario(p.data, source=where, base_dir=spec.scenario_path().parent)
-        run_key = json.dumps(scenario.model_dump(mode="json"), sort_keys=True)
-        scenarios.setdefault(run_key, scenario)
-        keyed.append(replace(p, run_key=run_key))
-    return keyed, scenarios
 
 
 # --------------------------------------------------------------------------- recovery
@@ -313,9 +237,7 @@ class RobustnessExperiment:
             return
         source = f"{spec.source} (recovery)"
         base = load_yaml(spec.scenario_path(), what="scenario")
-        labels = [
-            e.label for e in parse_scenario(base, source=source, base_dir=Path(base_dir)).estimators
-        ]
+        labels = estimator_labels(base, source=source, base_dir=Path(base_dir))
         rec_jobs = [
             ((label, seed), ({**base, "seed": seed}, base_dir, source, spec.recovery, label))
             for seed in spec.seed_list

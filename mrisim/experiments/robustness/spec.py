@@ -31,7 +31,10 @@ as ``calibration_error.rot_deg``) is plotted against its Euclidean norm.
 
 from __future__ import annotations
 
+import copy
+import json
 import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,10 +51,15 @@ from mrisim.config import (
 )
 from mrisim.errors import MrisimInputError
 from mrisim.estimators.spec import EstimatorSpec
+from mrisim.experiments.sweep.spec import apply_override
 from mrisim.output import study_output_dir
+from mrisim.scenario import Scenario, parse_scenario
 from mrisim.tracker.presets import list_presets
 
 __all__ = [
+    "Point",
+    "study_points",
+    "estimator_labels",
     "Factor",
     "Target",
     "RecoverySpec",
@@ -227,3 +235,85 @@ def load_robustness(path: str | Path) -> RobustnessSpec:
     if not spec.scenario_path().is_file():
         raise MrisimInputError(f"{path}: scenario: {spec.scenario_path()} not found")
     return spec
+
+
+# --------------------------------------------------------------------------- points
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of the study and where its result is reported.
+
+    Attributes
+    ----------
+    group : str
+        A factor's name, or ``"preset"``.
+    key : str
+        The factor's scenario key, or the preset's name.
+    value : object
+        The factor's value (None for a preset).
+    seed : int
+        The scenario's seed.
+    data : dict
+        The scenario mapping that is run.
+    run_key : str
+        What identifies the run: the resolved scenario (every default filled
+        in), so that equal scenarios, however written, are run once.
+    """
+
+    group: str
+    key: str
+    value: Any
+    seed: int
+    data: dict[str, Any]
+    run_key: str = ""
+
+
+def _estimator_entries(base: dict[str, Any], extra: list) -> list[Any]:
+    return list(base.get("estimators", [])) + [e.model_dump(mode="json") for e in extra]
+
+
+def study_points(spec: RobustnessSpec) -> tuple[list[Point], dict[str, Scenario]]:
+    """Every point of the study and every distinct scenario, validated.
+
+    Raises
+    ------
+    MrisimInputError
+        A point whose scenario is invalid, naming the factor, value and seed.
+    """
+    source = spec.source or "<robustness>"
+    base = load_yaml(spec.scenario_path(), what="scenario")
+    if not isinstance(base, dict):
+        raise MrisimInputError(f"{spec.scenario_path()}: a scenario must be a YAML mapping")
+    points: list[Point] = []
+    for factor in spec.factors:
+        for value in factor.values:
+            for seed in spec.seed_list:
+                data = copy.deepcopy(base)
+                try:
+                    apply_override(data, factor.key, copy.deepcopy(value))
+                except KeyError as exc:
+                    raise MrisimInputError(f"{source}: factors: {exc.args[0]}") from None
+                data["seed"] = seed
+                data["estimators"] = _estimator_entries(base, factor.estimators)
+                points.append(Point(factor.name, factor.key, value, seed, data))
+    for name in spec.presets:
+        for seed in spec.seed_list:
+            data = copy.deepcopy(base)
+            data["tracker"] = {"preset": name}
+            data["seed"] = seed
+            points.append(Point("preset", name, None, seed, data))
+    scenarios: dict[str, Scenario] = {}
+    keyed = []
+    for p in points:
+        where = f"{source} ({p.group} {p.key}={p.value}, seed {p.seed})"
+        scenario = parse_scenario(p.data, source=where, base_dir=spec.scenario_path().parent)
+        run_key = json.dumps(scenario.model_dump(mode="json"), sort_keys=True)
+        scenarios.setdefault(run_key, scenario)
+        keyed.append(replace(p, run_key=run_key))
+    return keyed, scenarios
+
+
+def estimator_labels(base: dict[str, Any], *, source: str, base_dir: Path) -> list[str]:
+    """The labels of the base scenario's estimators (validated, defaults filled in)."""
+    return [e.label for e in parse_scenario(base, source=source, base_dir=base_dir).estimators]

@@ -8,7 +8,8 @@ the convergence time after it). The stages, one module each:
 
 - :mod:`~mrisim.experiments.study.spec`: the study file's models, its variants (a
   reference, or one value of a sweep), loading and validation;
-- :mod:`~mrisim.experiments.traces`: a trace's truth and tracker samples, subsampling;
+- :mod:`~mrisim.experiments.study.traces`: a trace's truth, tracker samples and
+  segmentation, subsampling;
 - :mod:`~mrisim.experiments.study.criteria`: the MFT, the criteria, one run's row;
 - :mod:`~mrisim.experiments.study.run`: :func:`run_study`, the tracking jobs through
   :func:`mrisim.experiments.parallel.parallel_map`, results keyed by ``(trace, label, value)``;
@@ -45,13 +46,13 @@ from mrisim.experiments.study.spec import (
     parse_study,
     study_variants,
 )
-from mrisim.experiments.traces import (
+from mrisim.experiments.study.traces import (
     SimulatedTrace,
     simulate_trace,
     simulate_traces,
     subsample_trace,
-    tracker_samples,
 )
+from mrisim.experiments.traces import tracker_samples
 
 __all__ = [
     "StudySpec",

@@ -25,7 +25,7 @@ from mrisim.experiments.study.spec import (
     match_value,
     short_number,
 )
-from mrisim.experiments.traces import SimulatedTrace
+from mrisim.experiments.study.traces import SimulatedTrace
 
 __all__ = ["tradeoff_figure", "tracking_figures", "plot_window"]
 

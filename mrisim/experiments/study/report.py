@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from mrisim.experiments.study.spec import StudySpec, short_number
-from mrisim.experiments.traces import SimulatedTrace
+from mrisim.experiments.study.traces import SimulatedTrace
 
 __all__ = [
     "CRITERIA_COLUMNS",

@@ -47,7 +47,8 @@ from mrisim.experiments.study.spec import (
     load_study,
     study_variants,
 )
-from mrisim.experiments.traces import simulate_traces, subsample_trace, tracker_samples
+from mrisim.experiments.study.traces import simulate_traces, subsample_trace
+from mrisim.experiments.traces import tracker_samples
 from mrisim.run.folder import write_json
 from mrisim.tracker.samples import TrackerSetup
 

@@ -1,4 +1,4 @@
-"""Parameter sweeps: a grid of scenario overrides, run in parallel, one table.
+"""Running a sweep: its points through the one runner into one resumable table.
 
 A sweep file is YAML::
 
@@ -30,45 +30,39 @@ columns) is never touched.
 
 from __future__ import annotations
 
-import copy
 import csv
-import hashlib
 import io
-import json
 import os
 import tempfile
 import time
 from collections.abc import Generator, Hashable, Iterable, Sequence
 from dataclasses import dataclass, field
-from itertools import product
 from pathlib import Path
 from typing import Any, ClassVar
 
 import yaml
-from pydantic import Field
 
-from mrisim import __version__
-from mrisim.config import GridValues, Label, StrictModel, load_yaml, validate_model
+from mrisim.config import load_yaml
 from mrisim.errors import MrisimInputError
-from mrisim.estimators.registry import label_of
 from mrisim.experiments.deprecation import warn_deprecated
 from mrisim.experiments.points import PointResult, run_point
 from mrisim.experiments.runner import Batch, Results, RunContext, run_experiment
+from mrisim.experiments.sweep.spec import (
+    SweepSpec,
+    grid_points,
+    load_sweep,
+    point_hash,
+    point_scenario,
+)
 from mrisim.output import check_writable_file, record_file
 from mrisim.run.builder import check_scenario
 from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
-from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [
-    "SweepSpec",
     "SweepOutcome",
     "SweepExperiment",
     "SweepRow",
     "point_rows",
-    "load_sweep",
-    "grid_points",
-    "apply_override",
-    "point_hash",
     "read_table",
     "run_sweep",
     "TABLE_COLUMNS",
@@ -97,102 +91,6 @@ def table_columns(scenarios: Iterable[Any]) -> tuple[str, ...]:
     if any(s.acquisition.has_noise for s in scenarios):
         cols.append(NOISE_FLOOR_COLUMN)
     return (*cols, *TABLE_COLUMNS[-2:])
-
-
-class SweepSpec(StrictModel):
-    """A validated sweep file."""
-
-    name: Label = Field("sweep")
-    scenario: str = Field(description="base scenario YAML, relative to the sweep file")
-    output: str | None = Field(None, description="CSV table; default results/NAME/sweep.csv")
-    grid: dict[str, GridValues] = Field(min_length=1, description="dotted key -> values")
-    base_dir: Path | None = Field(None, exclude=True)
-
-    def output_path(self) -> Path:
-        """Where the table goes."""
-        if self.output is None:
-            return Path("results") / self.name / "sweep.csv"
-        return (self.base_dir or Path.cwd()) / self.output
-
-
-def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file (one-line :class:`MrisimInputError` on failure)."""
-    path = Path(path)
-    data = load_yaml(path, what="sweep")
-    return validate_model(
-        SweepSpec, data, source=str(path), what="sweep", extra={"base_dir": path.resolve().parent}
-    )
-
-
-def grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
-    """Every combination of the grid, in a fixed order (the last key fastest)."""
-    keys = list(grid)
-    return [dict(zip(keys, combo, strict=True)) for combo in product(*grid.values())]
-
-
-def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set a dotted ``key`` in a scenario mapping, in place.
-
-    ``estimators.LABEL`` selects the estimator whose ``name`` (or kind) is
-    LABEL; a bare-string estimator entry is expanded to a mapping first.
-
-    Raises
-    ------
-    KeyError
-        If an intermediate key does not exist (the message says which).
-    """
-    parts = key.split(".")
-    node: Any = data
-    for depth, part in enumerate(parts[:-1]):
-        if isinstance(node, list):
-            node = _estimator_entry(node, part, ".".join(parts[: depth + 1]))
-        else:
-            if part not in node:
-                node[part] = {}
-            node = node[part]
-    last = parts[-1]
-    if isinstance(node, list):
-        raise KeyError(f"{key}: cannot replace a whole list entry")
-    node[last] = value
-
-
-def _estimator_entry(entries: list[Any], label: str, where: str) -> dict[str, Any]:
-    for i, entry in enumerate(entries):
-        spec = {"kind": entry} if isinstance(entry, str) else entry
-        if label_of(str(spec.get("kind", spec.get("estimator", ""))), spec.get("name")) == label:
-            entries[i] = spec
-            spec.setdefault("params", {})
-            return spec
-    raise KeyError(f"{where}: no estimator labelled {label!r}")
-
-
-def _scenario_for(spec: SweepSpec, base: dict[str, Any], point: dict[str, Any]):  # noqa: ANN202
-    source = f"{spec.base_dir / spec.scenario if spec.base_dir else spec.scenario}"
-    data = copy.deepcopy(base)
-    for key, value in point.items():
-        try:
-            apply_override(data, key, value)
-        except KeyError as exc:
-            raise MrisimInputError(f"sweep grid: {exc.args[0]}") from None
-    where = f"{source} with " + ", ".join(f"{k}={v}" for k, v in point.items())
-    return parse_scenario(data, source=where, base_dir=Path(source).resolve().parent)
-
-
-def point_hash(scenario: Scenario) -> str:
-    """16 hex digits identifying a fully resolved point: what its results depend on.
-
-    The resolved scenario (every default filled in), the bytes of every file it
-    reads (phantom, traces) and the mrisim version.
-    """
-    files = {
-        name: hashlib.sha256(Path(path).read_bytes()).hexdigest()
-        for name, path in scenario.input_files().items()
-    }
-    text = json.dumps(
-        {"mrisim": __version__, "scenario": scenario.model_dump(mode="json"), "files": files},
-        sort_keys=True,
-    )
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -399,7 +297,7 @@ class SweepExperiment:
             raise MrisimInputError(f"sweep {spec.name}: scenario: {base_path} not found")
         base = load_yaml(base_path, what="scenario")
         self.points = grid_points(spec.grid)
-        self.scenarios = [_scenario_for(spec, base, p) for p in self.points]  # validate all first
+        self.scenarios = [point_scenario(spec, base, p) for p in self.points]  # validate all first
         for scenario in self.scenarios:  # ... with every check a run makes before simulating
             check_scenario(scenario)
         self.keys = list(spec.grid)
