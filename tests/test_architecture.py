@@ -137,6 +137,24 @@ def test_there_are_no_import_cycles():
     assert _cycles(imports()) == []
 
 
+def _room(name: str) -> str:
+    """A module's room: its subpackage, or the module itself at the package root."""
+    parts = name.split(".")
+    return ".".join(parts[:2]) if len(parts) > 1 else name
+
+
+def test_the_rooms_do_not_import_each_other_in_a_circle():
+    """Seen from above, a subpackage and a root module are one node each."""
+    rooms: dict[str, set[str]] = {}
+    for name, targets in imports().items():
+        here = _room(name)
+        rooms.setdefault(here, set()).update(_room(t) for t in targets if _room(t) != here)
+    rooms.pop("mrisim", None)
+    for deps in rooms.values():
+        deps.discard("mrisim")
+    assert _cycles({k: frozenset(v) for k, v in rooms.items()}) == []
+
+
 def test_the_package_root_holds_at_most_eight_modules():
     root = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert len(root) <= 8, root

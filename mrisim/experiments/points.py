@@ -27,7 +27,7 @@ class PointResult:
     labels : tuple of str
         Every estimator of the scenario, in its order.
     metrics : dict
-        Label -> metrics row (:meth:`~mrisim.run.metrics.ImageMetrics.to_row`)
+        Label -> metrics row (:meth:`~mrisim.run.metrics.EstimatorMetrics.to_row`)
         of each estimator that ran, in the order they ran.
     failures : dict
         Label -> one-line message of each estimator that failed.

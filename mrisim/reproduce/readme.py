@@ -12,17 +12,14 @@ from pathlib import Path
 
 from mrisim.errors import MrisimInputError
 from mrisim.output import check_writable_file
-from mrisim.run.metrics import EstimatorMetrics, metrics_table
+from mrisim.run.metrics import PAPER_NRMSE, EstimatorMetrics, metrics_table
 
-__all__ = ["write_results_readme", "check_report_writable", "PAPER_NRMSE"]
+__all__ = ["write_results_readme", "check_report_writable"]
 
 #: The first line of a results/README.md that mrisim wrote (it replaces only such a file).
 GENERATED_MARK = (
     "<!-- written by `mrisim figures`: edit scenarios/ and the *_discussion.md files -->"
 )
-
-#: NRMSE reported by Erem et al. for their simulated Experiment 2.
-PAPER_NRMSE = {"hankel": 0.08, "static": 0.10, "ukf": 0.13}
 
 
 def _metrics_table(metrics: dict) -> list[str]:

@@ -24,7 +24,12 @@ __all__ = [
     "METRIC_COLUMNS",
     "HYBRID_COLUMNS",
     "metrics_table",
+    "PAPER_NRMSE",
 ]
+
+#: NRMSE reported by Erem et al. for their simulated Experiment 2: the reference the
+#: reports (results/README.md, the robustness study's ranking) compare with.
+PAPER_NRMSE = {"hankel": 0.08, "static": 0.10, "ukf": 0.13}
 
 
 def nrmse(image: ArrayLike, gold: ArrayLike, *, mask: ArrayLike | None = None) -> float:

@@ -8,7 +8,7 @@
 # - `episodes`: movements from mrisim's motion models, written out below, each
 #   followed by 11-15 s of MFT;
 # - `replayed`: scenarios/traces/example_trace.csv through the `replay`
-#   component. That trace is SYNTHETIC too (mrisim.motion.model.volunteer_trace, see
+#   component. That trace is SYNTHETIC too (mrisim.motion.volunteer_trace, see
 #   scenarios/traces/README.md), not a recording: it exercises the CSV path a
 #   real recording would take.
 # No real recording fits yet (scenarios/traces/recordings/README.md): the only
@@ -61,7 +61,7 @@ traces:
   - name: replayed
     description: >-
       the first 100 s of scenarios/traces/example_trace.csv replayed (PCHIP
-      between its 10 Hz samples); SYNTHETIC (mrisim.motion.model.volunteer_trace),
+      between its 10 Hz samples); SYNTHETIC (mrisim.motion.volunteer_trace),
       not a recording
     motion:
       - {type: replay, file: ../traces/example_trace.csv, interpolation: pchip}

@@ -21,7 +21,7 @@ import numpy as np
 
 from mrisim.experiments.robustness.spec import RobustnessSpec, factor_x
 from mrisim.experiments.statistics import mean_ci
-from mrisim.reproduce.readme import PAPER_NRMSE
+from mrisim.run.metrics import PAPER_NRMSE
 
 __all__ = ["METRICS", "PAPER_ORDER", "summarise", "readme_section"]
 

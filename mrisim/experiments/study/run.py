@@ -5,7 +5,7 @@ before ``predict(t)`` an estimator gets every sample whose arrival time is not
 after ``t`` (with 1e-9 s of tolerance). The prediction times are the sample
 times, so with the default latency of one period the horizon is one sample.
 With ``predict_every: n`` (default 1) only every n-th sample time is predicted
-and scored (:func:`~mrisim.experiments.traces.subsample_trace`): the estimators still
+and scored (:func:`~mrisim.experiments.study.traces.subsample_trace`): the estimators still
 get every sample, so each prediction is what it would have been in a
 per-sample run except for the warm start (a window solver starts from a state
 n samples old). The criteria are means over time, estimated from a systematic
