@@ -33,6 +33,8 @@ from mrisim.output import atomic_output_dir, check_output_dir
 
 __all__ = [
     "Batch",
+    "FileExperiment",
+    "run_file",
     "Experiment",
     "RunContext",
     "Results",
@@ -156,6 +158,107 @@ class Experiment(Protocol):
 
     def closing_line(self, rows: Sequence[Any], result: Any, ctx: RunContext) -> str:
         """What was done, after ``[KIND NAME]``: ``"19 settings (..., 2 workers)"``."""
+
+
+class FileExperiment:
+    """What the study kinds share: a spec read from a file, written into one folder.
+
+    The spec has ``name``, ``source`` and ``output_dir()`` (its ``output``
+    relative to the file, else ``results/NAME``); the folder is replaced
+    atomically. A subclass sets :attr:`kind` and :attr:`loader` and writes the
+    rest of :class:`Experiment`: ``batches``, ``rows``, ``write`` and
+    ``closing_line``.
+    """
+
+    kind: ClassVar[str]
+    atomic: ClassVar[bool] = True
+    #: The spec's loader (a ``staticmethod``): path -> validated spec.
+    loader: ClassVar[Callable[[str | Path], Any]]
+
+    def __init__(self, spec: Any) -> None:
+        self.spec = spec
+
+    @classmethod
+    def load(cls, source: str | Path) -> Any:
+        """The experiment of a file, validated (a one-line error on a bad file)."""
+        return cls(cls.loader(source))
+
+    @property
+    def name(self) -> str:
+        """The file's ``name``."""
+        return self.spec.name
+
+    def output(self, out: Path | None) -> tuple[Path, str]:
+        """``--out DIR``, else the file's ``output``, else results/NAME."""
+        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
+
+    def check_output(self, ctx: RunContext) -> None:
+        """Nothing beyond the runner's folder check."""
+
+    @classmethod
+    def run(
+        cls,
+        path: str | Path,
+        *,
+        out_dir: Path | None = None,
+        workers: int | None = None,
+        progress: bool = True,
+        scheduler: str | None = None,
+    ) -> Any:
+        """Load a file of this kind and run it; see :func:`run_file`."""
+        return run_file(
+            cls, path, out_dir=out_dir, workers=workers, progress=progress, scheduler=scheduler
+        )
+
+
+def run_file(
+    experiment: type[Experiment],
+    path: str | Path,
+    *,
+    out_dir: Path | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+    scheduler: str | None = None,
+) -> Any:
+    """Load an experiment file and run it (:func:`run_experiment`).
+
+    Parameters
+    ----------
+    experiment : type
+        The kind (``StudyExperiment``, ...).
+    path : str or Path
+        The file.
+    out_dir : Path, optional
+        Output folder; default the file's ``output`` (relative to the file),
+        else ``results/NAME``. Replaced atomically: it appears complete or is
+        left as it was.
+    workers : int, optional
+        Local worker processes (default: all cores); 1 runs in this process.
+    progress : bool
+        Show progress bars and print the closing line.
+    scheduler : str, optional
+        Address of a running dask.distributed scheduler to run the jobs on
+        instead of local processes.
+
+    Returns
+    -------
+    object
+        What the kind's ``write`` returns (its summary).
+
+    Raises
+    ------
+    MrisimInputError
+        A bad file, before anything is run or written.
+    """
+    t_start = time.perf_counter()
+    return run_experiment(
+        experiment.load(path),
+        out=out_dir,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        t_start=t_start,
+    )
 
 
 def output_folder(out: Path | None, default: Path, *, source: str | None) -> tuple[Path, str]:

@@ -73,18 +73,15 @@ def regenerate(
             where=f"{scenario.source}: output",
         )
         check_scenario(scenario, output_dir=out)
-    for _, study in studies:
-        check_output_dir(
-            run_output_dir(study.name, results_dir=results_dir), where=f"{study.source}: output"
-        )
-    for _, rspec in robustness:
-        check_output_dir(
-            run_output_dir(rspec.name, results_dir=results_dir), where=f"{rspec.source}: output"
-        )
-    for _, lspec in latency:
-        check_output_dir(
-            run_output_dir(lspec.name, results_dir=results_dir), where=f"{lspec.source}: output"
-        )
+    file_stages = [
+        ("study", run_study, studies),
+        ("robustness", run_robustness, robustness),
+        ("latency", run_latency, latency),
+    ]
+    for _, _, files in file_stages:
+        for _, spec in files:
+            out = run_output_dir(spec.name, results_dir=results_dir)
+            check_output_dir(out, where=f"{spec.source}: output")
     for spec in sweeps:
         check_writable_file(spec.output_path(), where=f"sweep {spec.name}: output")
     check_report_writable(results_dir)
@@ -109,35 +106,12 @@ def regenerate(
             base = load_scenario((spec.base_dir or Path.cwd()) / spec.scenario)
             seed_summaries[base.name] = summary_path
 
-    for path, study in studies:
-        t = time.perf_counter()
-        run_study(
-            path,
-            out_dir=run_output_dir(study.name, results_dir=results_dir),
-            workers=workers,
-            progress=progress,
-        )
-        _stage(timings, f"study {study.name}", t)
-
-    for path, rspec in robustness:
-        t = time.perf_counter()
-        run_robustness(
-            path,
-            out_dir=run_output_dir(rspec.name, results_dir=results_dir),
-            workers=workers,
-            progress=progress,
-        )
-        _stage(timings, f"robustness {rspec.name}", t)
-
-    for path, lspec in latency:
-        t = time.perf_counter()
-        run_latency(
-            path,
-            out_dir=run_output_dir(lspec.name, results_dir=results_dir),
-            workers=workers,
-            progress=progress,
-        )
-        _stage(timings, f"latency {lspec.name}", t)
+    for kind, run_kind, files in file_stages:
+        for path, spec in files:
+            t = time.perf_counter()
+            out = run_output_dir(spec.name, results_dir=results_dir)
+            run_kind(path, out_dir=out, workers=workers, progress=progress)
+            _stage(timings, f"{kind} {spec.name}", t)
 
     timings["total"] = round(time.perf_counter() - t_all, 1)
     write_results_readme(results_dir, timings, throughput, seed_summaries)

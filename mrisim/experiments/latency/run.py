@@ -44,7 +44,12 @@ from mrisim.experiments.latency.report import (
     write_rows_csv,
 )
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
-from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
+from mrisim.experiments.runner import (
+    Batch,
+    FileExperiment,
+    Results,
+    RunContext,
+)
 from mrisim.experiments.traces import track_motion, tracker_samples
 from mrisim.run.builder import parse_scenario, run_scenario
 from mrisim.run.folder import write_json
@@ -294,7 +299,7 @@ def _dicts(rows: Sequence[Any]) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
 
 
-class LatencyExperiment:
+class LatencyExperiment(FileExperiment):
     """A latency study as :func:`~mrisim.experiments.runner.run_experiment` runs it.
 
     Two batches: every tuning grid point on the tuning recording, then the
@@ -303,27 +308,7 @@ class LatencyExperiment:
     """
 
     kind: ClassVar[str] = "latency"
-    atomic: ClassVar[bool] = True
-
-    def __init__(self, spec: LatencySpec):
-        self.spec = spec
-
-    @classmethod
-    def load(cls, source: str | Path) -> LatencyExperiment:
-        """The study of a file, every grid point's estimator built once to check it."""
-        return cls(load_latency(source))
-
-    @property
-    def name(self) -> str:
-        """The study's name."""
-        return self.spec.name
-
-    def output(self, out: Path | None) -> tuple[Path, str]:
-        """``--out DIR``, else the file's ``output``, else results/NAME."""
-        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
-
-    def check_output(self, ctx: RunContext) -> None:
-        """Nothing beyond the runner's folder check."""
+    loader = staticmethod(load_latency)
 
     def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
         """Tuning on the tuning recording, then evaluation everywhere else."""
@@ -446,46 +431,6 @@ class LatencyExperiment:
         return f"{len(rows)} rows ({ctx.where_run(max(self.n_eval_jobs, 1))})"
 
 
-def run_latency(
-    path: str | Path,
-    *,
-    out_dir: Path | None = None,
-    workers: int | None = None,
-    progress: bool = True,
-    scheduler: str | None = None,
-) -> dict:
-    """Run a latency study file and write its tables, figures and summary.
-
-    Parameters
-    ----------
-    path : str or Path
-        The study file.
-    out_dir : Path, optional
-        Output folder; default the file's ``output``, else ``results/NAME``.
-        Replaced atomically.
-    workers : int, optional
-        Local worker processes (default: all cores); 1 runs in this process.
-    progress : bool
-        Show progress bars and print the closing line.
-    scheduler : str, optional
-        Address of a dask.distributed scheduler for the tracking jobs.
-
-    Returns
-    -------
-    dict
-        The summary written to ``summary.json``.
-
-    Raises
-    ------
-    MrisimInputError
-        A bad study file, before anything is run or written.
-    """
-    t_start = time.perf_counter()
-    return run_experiment(
-        LatencyExperiment.load(path),
-        out=out_dir,
-        scheduler=scheduler,
-        workers=workers,
-        progress=progress,
-        t_start=t_start,
-    )
+#: Run a latency study file and write its tables, figures and summary; returns the summary written
+#: to ``summary.json`` (:func:`~mrisim.experiments.runner.run_file`).
+run_latency = LatencyExperiment.run

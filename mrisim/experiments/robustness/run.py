@@ -18,7 +18,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import time
 from collections.abc import Generator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +38,12 @@ from mrisim.experiments.robustness.spec import (
     load_robustness,
     study_points,
 )
-from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
+from mrisim.experiments.runner import (
+    Batch,
+    FileExperiment,
+    Results,
+    RunContext,
+)
 from mrisim.run.builder import parse_scenario
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import METRIC_COLUMNS
@@ -192,33 +196,16 @@ def _write_table(path: Path, rows: list[RobustnessRow]) -> None:
     path.write_text(buf.getvalue())
 
 
-class RobustnessExperiment:
+class RobustnessExperiment(FileExperiment):
     """A robustness study as :func:`~mrisim.experiments.runner.run_experiment` runs it."""
 
     kind: ClassVar[str] = "robustness"
-    atomic: ClassVar[bool] = True
+    loader = staticmethod(load_robustness)
 
     def __init__(self, spec: RobustnessSpec):
-        self.spec = spec
+        super().__init__(spec)
         self.results: dict[str, PointResult] = {}
         self.recovery: dict[tuple[str, int], tuple[float, float, float]] = {}
-
-    @classmethod
-    def load(cls, source: str | Path) -> RobustnessExperiment:
-        """The study of a file (its base scenario must exist)."""
-        return cls(load_robustness(source))
-
-    @property
-    def name(self) -> str:
-        """The study's name."""
-        return self.spec.name
-
-    def output(self, out: Path | None) -> tuple[Path, str]:
-        """``--out DIR``, else the file's ``output``, else results/NAME."""
-        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
-
-    def check_output(self, ctx: RunContext) -> None:
-        """Nothing beyond the runner's folder check."""
 
     def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
         """Every distinct scenario once; then the occlusion-recovery jobs, if any."""
@@ -278,46 +265,6 @@ class RobustnessExperiment:
         return f"{self.n_runs} runs ({ctx.where_run(self.n_runs)})"
 
 
-def run_robustness(
-    path: str | Path,
-    *,
-    out_dir: Path | None = None,
-    workers: int | None = None,
-    progress: bool = True,
-    scheduler: str | None = None,
-) -> dict:
-    """Run a robustness study file and write its table, summary, figures and README section.
-
-    Parameters
-    ----------
-    path : str or Path
-        The study file.
-    out_dir : Path, optional
-        Output folder; default the file's ``output``, else ``results/NAME``.
-        Replaced atomically.
-    workers : int, optional
-        Local worker processes (default: all cores); 1 runs in this process.
-    progress : bool
-        Show progress bars and print the summary.
-    scheduler : str, optional
-        Address of a dask.distributed scheduler.
-
-    Returns
-    -------
-    dict
-        The summary written to ``summary.json``.
-
-    Raises
-    ------
-    MrisimInputError
-        A bad study file or base scenario, before anything is run or written.
-    """
-    t_start = time.perf_counter()
-    return run_experiment(
-        RobustnessExperiment.load(path),
-        out=out_dir,
-        scheduler=scheduler,
-        workers=workers,
-        progress=progress,
-        t_start=t_start,
-    )
+#: Run a robustness study file and write its table, summary, figures and README section; returns
+#: the summary written to ``summary.json`` (:func:`~mrisim.experiments.runner.run_file`).
+run_robustness = RobustnessExperiment.run

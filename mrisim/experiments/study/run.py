@@ -30,7 +30,12 @@ from numpy.typing import NDArray
 
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
-from mrisim.experiments.runner import Batch, Results, RunContext, output_folder, run_experiment
+from mrisim.experiments.runner import (
+    Batch,
+    FileExperiment,
+    Results,
+    RunContext,
+)
 from mrisim.experiments.study.criteria import CriteriaRow, Estimates, criteria_row
 from mrisim.experiments.study.figures import tracking_figures, tradeoff_figure
 from mrisim.experiments.study.report import (
@@ -79,32 +84,15 @@ def _job_cost(variant: EstimatorVariant) -> float:
     return 1.0
 
 
-class StudyExperiment:
+class StudyExperiment(FileExperiment):
     """A tracking study as :func:`~mrisim.experiments.runner.run_experiment` runs it."""
 
     kind: ClassVar[str] = "study"
-    atomic: ClassVar[bool] = True
+    loader = staticmethod(load_study)
 
     def __init__(self, spec: StudySpec):
-        self.spec = spec
+        super().__init__(spec)
         self.results: dict[ResultKey, Estimates] = {}
-
-    @classmethod
-    def load(cls, source: str | Path) -> StudyExperiment:
-        """The study of a file, every variant's estimator built once to check it."""
-        return cls(load_study(source))
-
-    @property
-    def name(self) -> str:
-        """The study's name."""
-        return self.spec.name
-
-    def output(self, out: Path | None) -> tuple[Path, str]:
-        """``--out DIR``, else the file's ``output``, else results/NAME."""
-        return output_folder(out, self.spec.output_dir(), source=self.spec.source)
-
-    def check_output(self, ctx: RunContext) -> None:
-        """Nothing beyond the runner's folder check."""
 
     def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
         """One tracking job per trace and variant, the slowest first."""
@@ -181,48 +169,6 @@ class StudyExperiment:
         )
 
 
-def run_study(
-    path: str | Path,
-    *,
-    out_dir: Path | None = None,
-    workers: int | None = None,
-    progress: bool = True,
-    scheduler: str | None = None,
-) -> dict:
-    """Run a study file and write its tables and figures.
-
-    Parameters
-    ----------
-    path : str or Path
-        Study YAML file.
-    out_dir : Path, optional
-        Output folder; default the file's ``output`` key (relative to the
-        file), else ``results/NAME``. Replaced atomically: it appears complete
-        or is left as it was.
-    workers : int, optional
-        Local worker processes (default: all cores); 1 runs in this process.
-    progress : bool
-        Show a progress bar and print the table, the wall time and settings per second.
-    scheduler : str, optional
-        Address of a running dask.distributed scheduler to run the tracking
-        jobs on instead of local processes.
-
-    Returns
-    -------
-    dict
-        The summary written to ``criteria.json``.
-
-    Raises
-    ------
-    MrisimInputError
-        A bad study file, before anything is run or written.
-    """
-    t_start = time.perf_counter()
-    return run_experiment(
-        StudyExperiment.load(path),
-        out=out_dir,
-        scheduler=scheduler,
-        workers=workers,
-        progress=progress,
-        t_start=t_start,
-    )
+#: Run a study file and write its tables and figures; returns the summary written to
+#: ``criteria.json`` (:func:`~mrisim.experiments.runner.run_file`).
+run_study = StudyExperiment.run
