@@ -119,6 +119,7 @@ def _typed_rows(experiment):
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
 def test_each_kind_on_a_dask_cluster_gives_the_local_rows(kind, tmp_path, small_scenario):
+    """Through the runner and through ``mrisim KIND FILE --out DIR --scheduler ADDRESS``."""
     distributed = pytest.importorskip("dask.distributed")
     cls, make = KINDS[kind]
     path = make(tmp_path, small_scenario)
@@ -131,7 +132,10 @@ def test_each_kind_on_a_dask_cluster_gives_the_local_rows(kind, tmp_path, small_
         run_experiment(
             remote, out=tmp_path / "remote", scheduler=cluster.scheduler_address, progress=False
         )
+        command = [kind, str(path), "--out", str(tmp_path / "cli"), "--no-progress"]
+        assert main([*command, "--scheduler", cluster.scheduler_address]) == 0
     assert _table(remote, tmp_path / "remote") == _table(local, tmp_path / "local")
+    assert _table(local, tmp_path / "cli") == _table(local, tmp_path / "local")
     if kind != "sweep":  # a sweep's rows are appended as they come, not kept
         assert _typed_rows(remote) == _typed_rows(local)
     assert len(_table(local, tmp_path / "local")) > 0
