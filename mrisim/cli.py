@@ -5,7 +5,9 @@ Exit status:
 
 - 0: done;
 - 1: done, but an estimator (or a sweep point) failed: it is reported in one
-  line and recorded in the results, the others are complete; or an
+  line and recorded in the results, the others are complete; or an export
+  (``--ismrmrd``, ``--nifti``) failed after the run's results were written
+  (one line naming it; the run folder is complete without it); or an
   unexpected error (one line; ``--debug`` shows the traceback);
 - 2: bad input (a malformed scenario, an unknown estimator, a missing file,
   an impossible value, an output location mrisim may not write): one line to
@@ -57,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
     val = command("validate", "check a scenario file as run would, and exit")
     val.add_argument("scenario", type=Path)
     val.add_argument("--out", type=Path, help="output folder to check (default results/NAME)")
+    val.add_argument("--ismrmrd", action="store_true", help="check as run --ismrmrd would")
+    val.add_argument("--nifti", action="store_true", help="check as run --nifti would")
     command("list", "list the estimators, tracker presets and phantoms")
     command("warmup", "compile the numba kernels into their cache (once per install)")
     experiments = {
@@ -100,15 +104,21 @@ def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from mrisim.export.layout import ExportFailed
     from mrisim.run.builder import check_scenario, load_scenario, run_scenario
     from mrisim.run.folder import write_run
     from mrisim.run.metrics import metrics_table
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
-    check_scenario(scenario, output_dir=out)
+    check_scenario(scenario, output_dir=out, ismrmrd=args.ismrmrd, nifti=args.nifti)
     run = run_scenario(scenario, progress=not args.no_progress)
-    write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
+    try:
+        write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
+    except ExportFailed as exc:  # the run's own results are written: report it after them
+        export_failure = str(exc)
+    else:
+        export_failure = None
     print(metrics_table({k: v.metrics for k, v in run.estimators.items()}))
     if run.noise_floor is not None:
         print(
@@ -118,10 +128,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for failure in run.failures.values():
         print(f"mrisim: {failure.message}", file=sys.stderr)
     print(f"wrote {out}/results.h5, metrics.json, comparison.png, poses.png")
+    if export_failure is not None:
+        print(f"mrisim: {export_failure}", file=sys.stderr)
+        return EXIT_FAILED
     if args.ismrmrd or scenario.output.ismrmrd:
-        print(f"wrote {out}/ismrmrd/ (gold.h5 and one file per estimator)")
+        print(f"wrote {out}/ismrmrd/ (gold.h5 and estimators/LABEL.h5)")
     if args.nifti or scenario.output.nifti:
-        print(f"wrote {out}/nifti/ (gold.nii.gz and one image per estimator)")
+        print(f"wrote {out}/nifti/ (gold/ and estimators/LABEL/: magnitude and complex .nii.gz)")
     return EXIT_FAILED if run.failures else 0
 
 
@@ -130,7 +143,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
-    check_scenario(scenario, output_dir=out)
+    check_scenario(scenario, output_dir=out, ismrmrd=args.ismrmrd, nifti=args.nifti)
     print(f"{args.scenario}: ok ({scenario.name}, {len(scenario.estimators)} estimators)")
     return 0
 

@@ -24,6 +24,7 @@ import numpy as np
 from mrisim.errors import MrisimInputError
 from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
+from mrisim.export.layout import export_problem
 from mrisim.motion.model import Motion, build_motion, check_reach
 from mrisim.phantom.files import load_phantom
 from mrisim.phantom.phantom2d import Phantom
@@ -286,8 +287,18 @@ def build_estimators(scenario: Scenario, truth: Motion) -> dict[str, Estimator]:
     }
 
 
-def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> None:
+def check_scenario(
+    scenario: Scenario,
+    *,
+    output_dir: Path | None = None,
+    ismrmrd: bool = False,
+    nifti: bool = False,
+) -> None:
     """Everything ``run`` would reject, without simulating; :func:`run_scenario` calls it first.
+
+    ``ismrmrd`` and ``nifti`` (``mrisim run --ismrmrd --nifti``), or the
+    scenario's ``output`` keys, add what those exports cannot hold
+    (:func:`mrisim.export.layout.export_problem`).
 
     The memory the run needs (and, given ``output_dir``, the disk space of its
     results) is estimated against what the machine has (:mod:`mrisim.run.resources`).
@@ -307,6 +318,15 @@ def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> Non
     """
     source = scenario.source or "<scenario>"
     problem = check_resources(_run_size(scenario), where=source, output_dir=output_dir)
+    if problem is not None:
+        raise MrisimInputError(problem)
+    problem = export_problem(
+        labels=[spec.label for spec in scenario.estimators],
+        n_spokes=scenario.acquisition.n_spokes,
+        ismrmrd=ismrmrd or scenario.output.ismrmrd,
+        nifti=nifti or scenario.output.nifti,
+        where=source,
+    )
     if problem is not None:
         raise MrisimInputError(problem)
     build_physics(scenario, _load_phantom(scenario))

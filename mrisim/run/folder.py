@@ -50,8 +50,10 @@ import h5py
 import numpy as np
 
 from mrisim.config import parse_yaml
+from mrisim.export.layout import ExportFailed
 from mrisim.geometry.grid import pixel_centres_mm, pixel_size_mm
 from mrisim.output import atomic_output_dir
+from mrisim.run.exports import write_exports
 from mrisim.run.figures import comparison_figure, pose_figure
 from mrisim.run.hybrid import HybridResult
 from mrisim.run.simulation import RunInfo, RunInputs, RunResult
@@ -311,10 +313,10 @@ def write_run(
 ) -> None:
     """Write ``results.h5``, ``metrics.json``, ``comparison.png`` and ``poses.png``.
 
-    With ``ismrmrd`` (or the scenario's ``output.ismrmrd``) also
-    ``ismrmrd/NAME.h5`` and ``ismrmrd/gold.h5``; with ``nifti`` (or
-    ``output.nifti``) ``nifti/NAME.nii.gz`` and ``nifti/gold.nii.gz`` with
-    their complex twins (:mod:`mrisim.export`). The folder appears complete or
+    With ``ismrmrd`` (or the scenario's ``output.ismrmrd``) also ISMRMRD raw
+    data and with ``nifti`` (or ``output.nifti``) NIfTI images of the gold
+    standard and every estimator (:mod:`mrisim.export.layout` has the names),
+    written last (:func:`mrisim.run.exports.write_exports`). The folder appears complete or
     not at all, and only where :func:`mrisim.output.check_output_dir` allows;
     failed estimators are in ``metrics.json`` (``{"error": ...}``) and
     ``results.h5``, not in the figures or exports. With slice physics the
@@ -322,6 +324,12 @@ def write_run(
     slice-position bars (where the phantom names those regions) and each
     panel's mean through-plane residual, and the pose figure has its
     through-plane rows.
+
+    Raises
+    ------
+    ExportFailed
+        After the folder is written without them, when an export failed (one
+        line each, naming the export).
     """
     inputs = run.inputs
     sliced = isinstance(inputs.physics, SlicePhysics)
@@ -337,12 +345,6 @@ def write_run(
     floor = run.noise_floor
     with atomic_output_dir(out_dir, kind="run") as tmp:
         write_results_h5(tmp / "results.h5", run)
-        write_exports(
-            run,
-            tmp,
-            ismrmrd=ismrmrd or inputs.info.ismrmrd,
-            nifti=nifti or inputs.info.nifti,
-        )
         write_json(tmp / "metrics.json", run.metrics_json())
         comparison_figure(
             tmp / "comparison.png",
@@ -369,44 +371,11 @@ def write_run(
             title=inputs.info.name,
             through_plane=True if sliced else None,
         )
-
-
-def write_exports(run: RunResult, folder: Path, *, ismrmrd: bool, nifti: bool) -> None:
-    """The ISMRMRD files and NIfTI images of a run into ``folder`` (see :func:`write_run`)."""
-    prep = run.inputs
-    trajectory = _trajectory(prep)
-    records = {"gold": (run.gold_kspace, run.gold_image, None)}
-    records.update(
-        {k: (v.acquisition.kspace, v.image, v.acquisition) for k, v in run.estimators.items()}
-    )
-    if ismrmrd:
-        from mrisim.export.ismrmrd import write_ismrmrd
-
-        (folder / "ismrmrd").mkdir()
-        n = prep.kx.shape[0]
-        identity = np.broadcast_to(np.eye(3), (n, 3, 3))
-        for label, (kspace, _, acq) in records.items():
-            write_ismrmrd(
-                folder / "ismrmrd" / f"{label}.h5",
-                kspace=kspace,
-                kx=prep.kx,
-                ky=prep.ky,
-                spoke_times_s=prep.spoke_times_s,
-                rotation_hat=identity if acq is None else acq.rotation_hat,
-                translation_hat_mm=np.zeros((n, 3)) if acq is None else acq.translation_hat_mm,
-                n=prep.n,
-                fov_mm=prep.fov_mm,
-                oversampling=trajectory.oversampling,
-                tr_ms=prep.info.tr_ms,
-                ordering=trajectory.ordering,
-                label=label,
-            )
-    if nifti:
-        from mrisim.export.nifti import write_nifti
-
-        (folder / "nifti").mkdir()
-        for label, (_, image, _) in records.items():
-            write_nifti(folder / "nifti", label, image, fov_mm=prep.fov_mm)
+        failed = write_exports(
+            run, tmp, ismrmrd=ismrmrd or inputs.info.ismrmrd, nifti=nifti or inputs.info.nifti
+        )
+    if failed:
+        raise ExportFailed("; ".join(failed))
 
 
 def read_results_h5(path: str | Path) -> dict[str, Any]:
