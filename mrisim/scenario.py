@@ -199,8 +199,12 @@ class RetrospectiveConfig(StrictModel):
 class OutputConfig(StrictModel):
     """Extra files a run writes beside results.h5 (``mrisim run --ismrmrd --nifti`` also)."""
 
-    ismrmrd: bool = Field(False, description="ISMRMRD raw data: DIR/ismrmrd/NAME.h5, gold.h5")
-    nifti: bool = Field(False, description="NIfTI images: DIR/nifti/NAME.nii.gz, gold.nii.gz")
+    ismrmrd: bool = Field(
+        False, description="ISMRMRD raw data: DIR/ismrmrd/gold.h5, DIR/ismrmrd/estimators/LABEL.h5"
+    )
+    nifti: bool = Field(
+        False, description="NIfTI images: DIR/nifti/gold/, DIR/nifti/estimators/LABEL/"
+    )
 
 
 class Scenario(StrictModel):
