@@ -80,7 +80,11 @@ def _encoding(run: RunResult) -> MrdEncoding:
     coils = chain.coils
     correlation = np.eye(1) if chain.correlation is None else chain.correlation
     sigma = float(run.noise_sigma)
-    has_scan = coils is not None or sigma > 0
+    covariance = None  # E[n n^H] = 2 sigma^2 C; C itself for a noise-free coil array
+    if sigma > 0:
+        covariance = 2 * sigma**2 * correlation
+    elif coils is not None:
+        covariance = correlation
     return MrdEncoding(
         run_name=prep.info.name,
         n=prep.n,
@@ -91,7 +95,7 @@ def _encoding(run: RunResult) -> MrdEncoding:
         slab_position_mm=z0,
         slab_thickness_mm=thickness,
         coil_names=("uniform",) if coils is None else _coil_names(coils.positions_mm),
-        noise_covariance=(2 * sigma**2 if sigma > 0 else 1.0) * correlation if has_scan else None,
+        noise_covariance=covariance,
         noise_sigma=sigma,
         maps=None if coils is None else coils.maps(prep.n, prep.fov_mm),
         seed=prep.info.seed,

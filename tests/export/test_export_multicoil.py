@@ -233,3 +233,28 @@ def test_nifti_slab_geometry_and_orientation_agree_with_ismrmrd(run_dir, files, 
             np.testing.assert_allclose(aff @ [u, v, 0, 1], centre, atol=1e-9)
             np.testing.assert_allclose(np.asanyarray(cplx.dataobj)[u, v, 0], image[i, j], rtol=1e-6)
             np.testing.assert_allclose(mag.get_fdata()[u, v, 0], abs(image[i, j]), rtol=1e-6)
+
+
+def test_a_noise_free_coil_array_has_its_correlation_as_noise_scan(tmp_path):
+    """No thermal noise: the noise scan holds C itself, and the header says sigma = 0."""
+    scenario = {
+        "name": "noise_free",
+        "phantom": "acr_slice1",
+        "image": {"n": 16, "fov_mm": FOV_MM},
+        "acquisition": {
+            "n_spokes": 6,
+            "coils": {"count": 3, "harmonics": 1, "noise_correlation": 0.4},
+        },
+        "estimators": ["none"],
+    }
+    path = tmp_path / "noise_free.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--no-progress", "--ismrmrd"]) == 0
+    with h5py.File(out / "results.h5", "r") as f:
+        correlation = f["receive/noise_correlation"][()]
+    assert correlation[0, 1] == pytest.approx(0.4)
+    mrd = read_mrd(out / "ismrmrd" / "estimators" / "none.h5")
+    np.testing.assert_allclose(mrd.noise_covariance, correlation, atol=1e-6)
+    assert mrd.user_double("noise_sigma") == 0.0
+    assert mrd.header.acquisitionSystemInformation.receiverChannels == 3
