@@ -29,6 +29,8 @@ from mrisim.estimators.spec import EstimatorSpec
 from mrisim.motion.components import MotionComponent, ReplayMotion
 from mrisim.phantom.files import phantom_path
 from mrisim.phantom.slice_profile import ProfileKind
+from mrisim.recon.iterative import DEFAULT_MAX_ITERATIONS, DEFAULT_TOLERANCE
+from mrisim.recon.spoke_correction import SHRINK_CHI2
 from mrisim.tracker.spec import TrackerSpec
 
 __all__ = [
@@ -145,11 +147,26 @@ class AcquisitionConfig(StrictModel):
 
 
 class ReconConfig(StrictModel):
-    """Reconstruction: one operator for the gold standard and every estimator."""
+    """Reconstruction: one operator for the gold standard and every estimator.
+
+    ``method`` defaults to ``adjoint``, and to ``cg`` (iterative least squares)
+    when the scenario has a retrospective pass (:class:`Scenario`).
+    """
 
     method: Literal["adjoint", "cg"] = "adjoint"
-    density: Literal["ramp", "pipe_menon"] = "ramp"
-    cg_iterations: Int = Field(10, ge=1, le=500)
+    density: Literal["ramp", "pipe_menon", "voronoi"] = "ramp"
+    cg_iterations: Int = Field(
+        DEFAULT_MAX_ITERATIONS, ge=1, le=500, description="most CG iterations"
+    )
+    cg_tolerance: PositiveFloat = Field(
+        DEFAULT_TOLERANCE,
+        lt=1.0,
+        description="CG stops at this residual of the normal equations relative to its "
+        "right-hand side",
+    )
+    tikhonov: NonNegativeFloat = Field(
+        0.0, description="Tikhonov weight lambda of CG (0: none; image units)"
+    )
     coil_combination: Literal["sense", "rss"] = Field(
         "sense", description="SENSE with the reference maps, or root sum of squares"
     )
@@ -188,6 +205,14 @@ class RetrospectiveConfig(StrictModel):
         50.0, description="half-width of the generic smoother's local fit (ms)"
     )
     reacquire: ReacquireConfig | None = Field(None, description="reacquire the worst spokes")
+    correction: Literal["shrink", "full"] = Field(
+        "shrink",
+        description="correct each spoke only by what the smoother's uncertainty supports, "
+        "or by its whole residual",
+    )
+    shrink_chi2: PositiveFloat = Field(
+        SHRINK_CHI2, description="m^2 of the residual below which a spoke is not corrected"
+    )
 
     @model_validator(mode="after")
     def _reacquire_needs_enabled(self) -> RetrospectiveConfig:
@@ -221,6 +246,18 @@ class Scenario(StrictModel):
     retrospective: RetrospectiveConfig = RetrospectiveConfig()
     base_dir: Path | None = Field(None, exclude=True, description="folder of the scenario file")
     source: str | None = Field(None, exclude=True, description="scenario file, for messages")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _iterative_recon_with_hybrid(cls, data: Any) -> Any:
+        """With ``retrospective.enabled`` and no ``recon.method``, the method is ``cg``."""
+        if not isinstance(data, dict):
+            return data
+        retro, recon = data.get("retrospective"), data.get("recon")
+        enabled = isinstance(retro, dict) and retro.get("enabled") is True
+        if enabled and (recon is None or (isinstance(recon, dict) and "method" not in recon)):
+            return {**data, "recon": {**(recon or {}), "method": "cg"}}
+        return data
 
     @field_validator("estimators")
     @classmethod

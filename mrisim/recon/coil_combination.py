@@ -15,7 +15,10 @@
   no maps.
 
 Both are per pixel; with one coil and no maps, ``sense`` returns the image
-unchanged.
+unchanged. With the iterative reconstruction (``method: cg``) and ``sense``,
+the combiner solves for one image from every coil's k-space instead (CG-SENSE,
+:meth:`mrisim.recon.nufft.Reconstructor.reconstruct_sense`), started from the
+SENSE-combined adjoint images; ``rss`` combines each coil's own CG image.
 
 :class:`CoilCombiner` is the reconstruction's side of a run's receive chain
 (:class:`mrisim.scanner.receive.ReceiveChain`): every coil's image, their
@@ -96,12 +99,15 @@ class CoilCombiner:
         SENSE weights of the reference maps (None with one coil).
     correlation : ndarray, shape (n_coils, n_coils), or None
         Noise correlation of the channels.
+    maps : ndarray, shape (n_coils, n, n), or None
+        The reference maps (CG-SENSE's encoding; None with one coil).
     """
 
     coil_axis: bool = False
     method: str = "sense"
     weights: NDArray[np.complex128] | None = None
     correlation: NDArray[np.float64] | None = None
+    maps: NDArray[np.complex128] | None = None
 
     @classmethod
     def for_receive(
@@ -110,8 +116,15 @@ class CoilCombiner:
         """The combiner of ``chain``: SENSE weights of its coils' maps on the ``n`` grid."""
         if chain.coils is None:
             return cls(correlation=chain.correlation)
-        weights = sense_weights(chain.coils.maps(n, fov_mm), chain.correlation)
-        return cls(coil_axis=True, method=method, weights=weights, correlation=chain.correlation)
+        maps = chain.coils.maps(n, fov_mm)
+        weights = sense_weights(maps, chain.correlation)
+        return cls(
+            coil_axis=True,
+            method=method,
+            weights=weights,
+            correlation=chain.correlation,
+            maps=maps,
+        )
 
     def coil_images(
         self, reconstructor: Reconstructor, kspace: ArrayLike, *, adjoint: bool = False
@@ -123,9 +136,13 @@ class CoilCombiner:
         return np.stack([make(kc) for kc in stack])
 
     def reconstruct(self, reconstructor: Reconstructor, kspace: ArrayLike) -> NDArray:
-        """The run's image: ``reconstructor.reconstruct`` itself with one coil, else combined."""
+        """The run's image: ``reconstructor.reconstruct`` itself with one coil, CG-SENSE
+        for ``cg`` with ``sense`` and maps, else every coil's image combined."""
         if not self.coil_axis:
             return reconstructor.reconstruct(kspace)
+        if reconstructor.method == "cg" and self.method == "sense" and self.maps is not None:
+            start = self.combine(self.coil_images(reconstructor, kspace, adjoint=True))
+            return reconstructor.reconstruct_sense(kspace, self.maps, self.correlation, start=start)
         return self.combine(self.coil_images(reconstructor, kspace))
 
     def combine(self, coil_images: ArrayLike) -> NDArray:

@@ -18,15 +18,21 @@ Both plans are made and given their points once and executed many times.
   density-compensated adjoint. The weights are area elements in (cycles/mm)^2
   (:func:`mrisim.scanner.trajectory.density_compensation`), so this is a quadrature of
   the inverse Fourier integral: water reconstructs to intensity 1.
-- ``cg``: conjugate gradients on the normal equations
-  ``(A^H W A / D^2) x = A^H W y / D^2`` (``W = diag(w)`` by default, or the
-  identity with ``cg_weighted=False``), started from the adjoint image. With
-  the weights the normal operator is close to the projector onto the sampled
-  disk of k-space, so CG converges in a handful of iterations and only
-  corrects the quadrature errors of the adjoint; started in the range of
-  ``A^H`` it never adds energy outside the sampled disk. scipy's
-  :func:`scipy.sparse.linalg.cg` is used on a :class:`LinearOperator` (a tested
-  implementation; the iteration count is recorded by its callback).
+- ``cg``: iterative least squares, conjugate gradients on the normal equations
+  ``(A^H W A / D^2 + lambda I) x = A^H W y / D^2`` (``W = diag(w)`` by default,
+  or the identity with ``cg_weighted=False``; ``lambda`` the optional Tikhonov
+  weight), started from the adjoint image, with the Toeplitz embedding of the
+  normal operator (its kernel computed once per trajectory, one FFT pair per
+  iteration) and a stopping rule on the relative residual
+  (:mod:`mrisim.recon.iterative`). With the weights the normal operator is close
+  to the projector onto the sampled disk of k-space, so CG converges in tens of
+  iterations; started in the range of ``A^H`` it never adds energy outside the
+  sampled disk. With coils and the ``sense`` combination
+  :meth:`Reconstructor.reconstruct_sense` solves for one image from every coil
+  (CG-SENSE).
+
+Density weights: ``ramp``, ``pipe_menon`` (:func:`mrisim.scanner.trajectory.density_compensation`)
+or ``voronoi`` (:func:`mrisim.recon.density.voronoi_weights`).
 """
 
 from __future__ import annotations
@@ -36,10 +42,17 @@ from typing import Literal
 import finufft
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.linalg import LinearOperator, cg
 
 from mrisim.geometry.grid import check_matrix_size, image_to_modes, modes_to_image, pixel_size_mm
-from mrisim.scanner.trajectory import density_compensation
+from mrisim.recon.density import DensityMethod, density_weights
+from mrisim.recon.iterative import (
+    DEFAULT_MAX_ITERATIONS,
+    DEFAULT_TOLERANCE,
+    CgSettings,
+    SenseNormal,
+    ToeplitzNormal,
+    solve_normal_equations,
+)
 
 __all__ = ["NufftOperator", "Reconstructor"]
 
@@ -87,6 +100,11 @@ class NufftOperator:
         self._area = self.pixel_mm**2
 
     @property
+    def omega(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """finufft's coordinates ``2 pi k D`` of the samples (rad), flattened."""
+        return self._x, self._y
+
+    @property
     def n_samples(self) -> int:
         """Number of k-space samples."""
         return self._x.size
@@ -121,15 +139,17 @@ class Reconstructor:
     fov_mm : float, keyword-only
         Field of view (mm).
     method : {"adjoint", "cg"}, keyword-only
-        Density-compensated adjoint, or conjugate gradients on the normal equations.
-    density : {"ramp", "pipe_menon"}, keyword-only
-        Density compensation (:func:`mrisim.scanner.trajectory.density_compensation`).
+        Density-compensated adjoint, or iterative least squares (CG on the normal equations).
+    density : {"ramp", "pipe_menon", "voronoi"}, keyword-only
+        Density compensation (:func:`mrisim.recon.density.density_weights`).
     cg_iterations : int, keyword-only
-        Maximum CG iterations.
+        Most CG iterations.
     cg_tol : float, keyword-only
-        CG stopping tolerance on the relative residual of the normal equations.
+        CG stops at this relative residual of the normal equations.
     cg_weighted : bool, keyword-only
         Weight the normal equations with the density weights (default) or not.
+    tikhonov : float, keyword-only
+        Tikhonov weight ``lambda`` of CG (0: none).
     density_iterations : int, keyword-only
         Pipe-Menon iterations.
     eps : float, keyword-only
@@ -148,26 +168,29 @@ class Reconstructor:
         n: int,
         fov_mm: float,
         method: Literal["adjoint", "cg"] = "adjoint",
-        density: Literal["ramp", "pipe_menon"] = "ramp",
-        cg_iterations: int = 10,
-        cg_tol: float = 1e-6,
+        density: DensityMethod = "ramp",
+        cg_iterations: int = DEFAULT_MAX_ITERATIONS,
+        cg_tol: float = DEFAULT_TOLERANCE,
         cg_weighted: bool = True,
+        tikhonov: float = 0.0,
         density_iterations: int = 10,
         eps: float = 1e-9,
         weights: ArrayLike | None = None,
     ) -> None:
         if method not in ("adjoint", "cg"):
             raise ValueError(f"recon method must be 'adjoint' or 'cg', got {method!r}")
-        if int(cg_iterations) < 1:
-            raise ValueError(f"cg_iterations must be >= 1, got {cg_iterations!r}")
         self.method = method
         self.density = density
-        self.cg_iterations = int(cg_iterations)
-        self.cg_tol = float(cg_tol)
-        self.cg_weighted = bool(cg_weighted)
+        self.cg = CgSettings(
+            max_iterations=int(cg_iterations),
+            tol=float(cg_tol),
+            tikhonov=float(tikhonov),
+            weighted=bool(cg_weighted),
+        )
+        self.density_iterations = int(density_iterations)
         self.operator = NufftOperator(kx, ky, n=n, fov_mm=fov_mm, eps=eps)
         if weights is None:
-            weights = density_compensation(
+            weights = density_weights(
                 kx, ky, method=density, n=n, fov_mm=fov_mm, iterations=density_iterations
             )
         self.weights = np.asarray(weights, dtype=np.float64).ravel()
@@ -176,13 +199,69 @@ class Reconstructor:
                 f"{self.weights.size} density weights for {self.operator.n_samples} samples"
             )
         self._inv_area = 1.0 / self.operator.pixel_mm**2
+        self._toeplitz: ToeplitzNormal | None = None
         #: CG iterations used by the last :meth:`reconstruct` (0 for ``adjoint``).
         self.last_iterations = 0
+
+    @property
+    def cg_iterations(self) -> int:
+        """Most CG iterations."""
+        return self.cg.max_iterations
+
+    @property
+    def cg_tol(self) -> float:
+        """CG's relative residual tolerance."""
+        return self.cg.tol
+
+    @property
+    def cg_weighted(self) -> bool:
+        """Whether CG's normal equations carry the density weights."""
+        return self.cg.weighted
+
+    def with_samples(self, kx: ArrayLike, ky: ArrayLike, *, weights: ArrayLike) -> Reconstructor:
+        """The same reconstruction (method, CG settings, grid, precision) of other samples."""
+        return Reconstructor(
+            kx,
+            ky,
+            n=self.operator.n,
+            fov_mm=self.operator.fov_mm,
+            method=self.method,
+            density=self.density,
+            cg_iterations=self.cg.max_iterations,
+            cg_tol=self.cg.tol,
+            cg_weighted=self.cg.weighted,
+            tikhonov=self.cg.tikhonov,
+            density_iterations=self.density_iterations,
+            eps=self.operator.eps,
+            weights=weights,
+        )
+
+    @property
+    def cg_weights(self) -> NDArray[np.float64]:
+        """``W`` of the normal equations: the density weights, or ones."""
+        return self.weights if self.cg.weighted else np.ones_like(self.weights)
+
+    @property
+    def toeplitz(self) -> ToeplitzNormal:
+        """``A^H W A / D^2`` by its Toeplitz embedding (its kernel made on first use)."""
+        if self._toeplitz is None:
+            x, y = self.operator.omega
+            self._toeplitz = ToeplitzNormal(
+                x, y, n=self.operator.n, pixel_mm=self.operator.pixel_mm, weights=self.cg_weights
+            )
+        return self._toeplitz
 
     def adjoint_image(self, kdata: ArrayLike) -> NDArray[np.complex128]:
         """``A^H (w . y) / D^2``: the density-compensated adjoint reconstruction."""
         y = np.asarray(kdata, dtype=np.complex128).ravel()
         return self._inv_area * self.operator.adjoint(self.weights * y)
+
+    def _rhs(self, kdata: ArrayLike) -> NDArray[np.complex128]:
+        """``A^H W y / D^2`` of CG."""
+        if self.cg.weighted:
+            return self.adjoint_image(kdata)
+        y = np.asarray(kdata, dtype=np.complex128).ravel()
+        return self._inv_area * self.operator.adjoint(y)
 
     def reconstruct(self, kdata: ArrayLike) -> NDArray[np.complex128]:
         """Reconstruct ``img[y, x]`` (n, n), complex, in the phantom's intensity units."""
@@ -190,26 +269,40 @@ class Reconstructor:
         self.last_iterations = 0
         if self.method == "adjoint":
             return x0
-        return self._cg(np.asarray(kdata, dtype=np.complex128).ravel(), x0)
-
-    def _cg(self, y: NDArray[np.complex128], x0: NDArray[np.complex128]) -> NDArray:
-        op = self.operator
-        n = op.n
-        w = self.weights if self.cg_weighted else np.ones_like(self.weights)
-        b = (self._inv_area * op.adjoint(w * y)).ravel()
-
-        def normal(v: NDArray) -> NDArray:
-            img = np.reshape(v, (n, n))
-            return (self._inv_area * op.adjoint(w * op.forward(img).ravel())).ravel()
-
-        lin = LinearOperator((n * n, n * n), matvec=normal, dtype=np.complex128)
-        count = [0]
-
-        def _count(_xk: NDArray) -> None:
-            count[0] += 1
-
-        sol, _info = cg(
-            lin, b, x0=x0.ravel(), rtol=self.cg_tol, maxiter=self.cg_iterations, callback=_count
+        image, self.last_iterations = solve_normal_equations(
+            self.toeplitz, self._rhs(kdata), x0, self.cg
         )
-        self.last_iterations = count[0]
-        return sol.reshape(n, n)
+        return image
+
+    def reconstruct_sense(
+        self,
+        kspace: ArrayLike,
+        maps: ArrayLike,
+        correlation: ArrayLike | None = None,
+        *,
+        start: ArrayLike,
+    ) -> NDArray[np.complex128]:
+        """CG-SENSE: one image from every coil's k-space ``(n_coils, ...)``.
+
+        Parameters
+        ----------
+        kspace : array_like, shape (n_coils, n_spokes, n_readout)
+            Every coil's samples.
+        maps : array_like, shape (n_coils, n, n)
+            The reference sensitivity maps.
+        correlation : array_like, shape (n_coils, n_coils), optional
+            The channels' noise correlation.
+        start : array_like, shape (n, n)
+            The starting image (the SENSE-combined adjoint images).
+        """
+        k = np.asarray(kspace)
+        normal = SenseNormal(self.toeplitz, maps, correlation)
+        rhs = normal.combine(np.stack([self._rhs(kc) for kc in k]))
+        image, self.last_iterations = solve_normal_equations(
+            normal,
+            rhs,
+            np.asarray(start, dtype=np.complex128),
+            self.cg,
+            preconditioner=normal.gain,
+        )
+        return image

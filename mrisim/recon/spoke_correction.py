@@ -27,8 +27,9 @@ was left with. For the planar model, whose FOV follows only in-plane motion
 and whose image does not see the rest, it is the through-plane motion a
 slice-selective scan would have suffered.
 
-Density weights of the moved spokes: ``pipe_menon`` is recomputed on the moved
-coordinates (where nothing moved, the nominal weights, bit for bit). ``ramp``
+Density weights of the moved spokes: ``pipe_menon`` and ``voronoi`` are
+recomputed on the moved coordinates (where nothing moved, the nominal weights,
+bit for bit). ``ramp``
 assumes evenly spread angles (each spoke the width ``pi / n_spokes``), which
 moved spokes are not; each moved spoke's ramp gets its own angular width
 instead, half the gaps to its two neighbours in the moved set (the angular
@@ -49,8 +50,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from mrisim.geometry.pose import Pose
 from mrisim.geometry.so3 import relative_angles_deg
+from mrisim.recon.density import DENSITY_METHODS, density_weights
 from mrisim.scanner.spoke_physics import SpokePhysics
-from mrisim.scanner.trajectory import density_compensation
 
 __all__ = [
     "ResidualMotion",
@@ -59,7 +60,13 @@ __all__ = [
     "spoke_angles_rad",
     "angular_widths_rad",
     "moved_density",
+    "SHRINK_CHI2",
+    "supported_correction",
 ]
+
+#: Default ``chi2`` of :func:`supported_correction`: the 99 % quantile of a chi-square with
+#: 3 degrees of freedom.
+SHRINK_CHI2 = 11.345
 
 
 @dataclass(frozen=True)
@@ -226,15 +233,38 @@ def moved_density(
     nominal_weights : ndarray, size n_spokes * n_readout
         The weights of the nominal spokes (the reconstructor's; for ``ramp``
         the radial profile the moved spokes' widths scale).
-    method : {"ramp", "pipe_menon"}
+    method : {"ramp", "pipe_menon", "voronoi"}
         The scenario's density compensation.
     n, fov_mm : int, float
         Image grid (for Pipe-Menon).
     """
-    if method == "pipe_menon":
-        return density_compensation(kx_moved, ky_moved, method="pipe_menon", n=n, fov_mm=fov_mm)
+    if method in ("pipe_menon", "voronoi"):
+        return density_weights(kx_moved, ky_moved, method=method, n=n, fov_mm=fov_mm)
     if method != "ramp":
-        raise ValueError(f"density method must be 'ramp' or 'pipe_menon', got {method!r}")
+        raise ValueError(f"density method must be one of {DENSITY_METHODS}, got {method!r}")
     even = math.pi / kx.shape[0]  # the ramp's width of every spoke
     widths = angular_widths_rad(spoke_angles_rad(kx_moved, ky_moved))
     return np.asarray(nominal_weights).reshape(kx.shape) * (widths / even)[:, None]
+
+
+def supported_correction(
+    residual: ResidualMotion, covariance: NDArray[np.float64], *, chi2: float = SHRINK_CHI2
+) -> NDArray[np.float64]:
+    """``f = max(0, 1 - chi2 / m^2)`` per spoke, ``m^2 = r^T S^-1 r`` (:mod:`mrisim.run.hybrid`).
+
+    Parameters
+    ----------
+    residual : ResidualMotion
+        Its in-plane part ``r = (theta, dx, dy)``.
+    covariance : ndarray, shape (n_spokes, 3, 3)
+        ``S`` (:func:`mrisim.run.hybrid.residual_covariance`).
+    chi2 : float
+        Where the correction starts.
+    """
+    r = np.column_stack([residual.in_plane_rad, residual.shift_mm[:, :2]])
+    # a tiny ridge keeps S invertible where a component has no noise at all
+    ridge = 1e-24 * np.eye(3)
+    m2 = np.einsum("ni,ni->n", r, np.linalg.solve(covariance + ridge, r[..., None])[..., 0])
+    with np.errstate(divide="ignore"):
+        factor = 1.0 - chi2 / m2
+    return np.where(m2 > 0, np.maximum(factor, 0.0), 0.0)

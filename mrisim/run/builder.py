@@ -99,6 +99,8 @@ def prepare(scenario: Scenario) -> RunInputs:
         method=scenario.recon.method,
         density=scenario.recon.density,
         cg_iterations=scenario.recon.cg_iterations,
+        cg_tol=scenario.recon.cg_tolerance,
+        tikhonov=scenario.recon.tikhonov,
     )
     combiner = CoilCombiner.for_receive(
         receive,
@@ -168,6 +170,8 @@ def hybrid_options(config: RetrospectiveConfig) -> HybridOptions | None:
     return HybridOptions(
         smoother=config.smoother,
         generic_half_window_ms=config.generic_half_window_ms,
+        correction=config.correction,
+        shrink_chi2=config.shrink_chi2,
         reacquire=None
         if reacquire is None
         else ReacquireOptions(

@@ -9,6 +9,23 @@ coordinates, in-plane shift by its phase, the density weights recomputed for
 the moved spokes (:mod:`mrisim.recon.spoke_correction`). Residual through-plane
 motion cannot be corrected this way and is reported.
 
+**Only what the smoother's uncertainty supports** (:attr:`HybridOptions.correction`
+``"shrink"``, the default). Each spoke's in-plane residual ``r = (theta, dx, dy)``
+is tested against the covariance ``S`` the re-estimate has if the applied pose
+was right: ``m^2 = r^T S^-1 r``, and the spoke is corrected by ``f r`` with the
+positive-part shrinkage ``f = max(0, 1 - chi2 / m^2)`` (``chi2``,
+:attr:`HybridOptions.shrink_chi2`, defaults to the 99 % quantile of a
+chi-square with 3 degrees of freedom, 11.34): a residual within the smoother's
+noise is not applied at all, a large one almost fully. ``S`` is that of one
+tracker sample's unweighted rigid fit, ``(J^T J)^-1 J^T diag(sigma^2) J (J^T J)^-1``
+(``J`` the observation ``B`` linearised in the small rotation and the shift,
+``sigma`` the tracker's row noise, :attr:`TrackerSetup.noise_sigma`), carried to
+``(theta, dx, dy)`` by the Jacobian of the FOV-frame residual: an upper bound
+for a smoother that averages samples (the estimators' ``smooth`` returns no
+covariance), so the rule errs towards not correcting. ``"full"`` applies every
+residual as it is. An oracle's residual is zero: its hybrid image is its
+prospective one, bit for bit.
+
 Optionally (:attr:`HybridOptions.reacquire`) the scan goes on after its last
 spoke: the spokes whose residual, estimated from the samples that have
 arrived by then, exceeds a threshold are recorded again (the worst first, at
@@ -23,7 +40,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -32,18 +49,22 @@ from mrisim.estimators.contract import Estimator, check_pose
 from mrisim.estimators.feed import ARRIVAL_TOL_S
 from mrisim.estimators.smoothing import smooth_static_fits
 from mrisim.geometry.pose import RigidMotion
+from mrisim.geometry.so3 import rotation_from_local, skew
 from mrisim.recon.coil_combination import CoilCombiner
 from mrisim.recon.nufft import Reconstructor
 from mrisim.recon.spoke_correction import (
+    SHRINK_CHI2,
     ResidualMotion,
     move_spokes,
     moved_density,
     residual_motion,
+    supported_correction,
 )
 from mrisim.run.metrics import HybridMetrics, nrmse, pose_errors, ssim, summary
 from mrisim.scanner.noise import ThermalNoise
 from mrisim.scanner.prospective import AcquisitionResult, ProspectiveScan
 from mrisim.scanner.scanner import Scanner
+from mrisim.scanner.spoke_physics import SpokePhysics
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = [
@@ -52,6 +73,7 @@ __all__ = [
     "HybridResult",
     "smooth_poses",
     "select_reacquisitions",
+    "residual_covariance",
     "hybrid_pass",
 ]
 
@@ -87,11 +109,18 @@ class HybridOptions:
         Half-width of the generic smoother's local fit (ms).
     reacquire : ReacquireOptions or None
         Reacquire the worst spokes; None: no reacquisition.
+    correction : {"shrink", "full"}
+        Correct each spoke only by what the smoother's uncertainty supports
+        (module docstring), or by its whole residual.
+    shrink_chi2 : float
+        ``chi2`` of the shrinkage.
     """
 
     smoother: str = "estimator"
     generic_half_window_ms: float = 50.0
     reacquire: ReacquireOptions | None = None
+    correction: str = "shrink"
+    shrink_chi2: float = SHRINK_CHI2
 
 
 @dataclass(frozen=True)
@@ -110,6 +139,8 @@ class HybridResult:
         The pose the FOV had at each spoke's final recording.
     residual : ResidualMotion
         Between the two, per spoke.
+    correction_factor : ndarray, shape (n_spokes,)
+        ``f``: the fraction of each spoke's in-plane residual corrected (1 with ``full``).
     kx, ky : ndarray, shape (n_spokes, n_readout)
         The moved coordinates the hybrid image was reconstructed from.
     weights : ndarray, shape (n_spokes, n_readout)
@@ -139,6 +170,7 @@ class HybridResult:
     applied_rotations: NDArray[np.float64]
     applied_translations_mm: NDArray[np.float64]
     residual: ResidualMotion
+    correction_factor: NDArray[np.float64]
     kx: NDArray[np.float64]
     ky: NDArray[np.float64]
     weights: NDArray[np.float64]
@@ -151,6 +183,16 @@ class HybridResult:
     smooth_ms: float
     pass_ms: float
     smoother: str
+
+    @property
+    def correction_in_plane_deg(self) -> NDArray[np.float64]:
+        """The in-plane rotation each spoke was corrected by (deg)."""
+        return np.degrees(self.correction_factor * self.residual.in_plane_rad)
+
+    @property
+    def correction_shift_mm(self) -> NDArray[np.float64]:
+        """The in-plane shift each spoke was corrected by (mm), (n_spokes, 2)."""
+        return self.correction_factor[:, None] * self.residual.shift_mm[:, :2]
 
     def metrics(self) -> HybridMetrics:
         """The record for ``metrics.json``."""
@@ -230,6 +272,56 @@ def select_reacquisitions(residual: ResidualMotion, options: ReacquireOptions) -
     over = np.flatnonzero(worst > 1.0)
     order = over[np.argsort(-worst[over], kind="stable")]
     return np.sort(order[: options.max_spokes]).astype(np.int64)
+
+
+def _fit_covariance(setup: TrackerSetup) -> NDArray[np.float64]:
+    """Covariance (6, 6) of one sample's unweighted rigid fit in (small rotation, shift)."""
+    b = np.asarray(setup.observation_matrix)
+    # d vec(R) / d omega for R = exp([omega]x) at the identity, column-major like B
+    g = np.zeros((12, 6))
+    for i in range(3):
+        g[:9, i] = skew(np.eye(3)[i]).ravel(order="F")
+    g[9:, 3:] = np.eye(3)
+    j = b @ g
+    pinv = np.linalg.pinv(j)
+    sigma2 = np.asarray(setup.noise_sigma) ** 2
+    return (pinv * sigma2[None, :]) @ pinv.T
+
+
+def residual_covariance(
+    physics: SpokePhysics,
+    setup: TrackerSetup,
+    applied_rotations: NDArray[np.float64],
+    applied_translations_mm: NDArray[np.float64],
+    rotations: NDArray[np.float64],
+    translations_mm: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Covariance (n_spokes, 3, 3) of each spoke's in-plane residual (theta rad, dx, dy mm).
+
+    One tracker sample's fit covariance (module docstring) carried through the
+    Jacobian of :func:`~mrisim.recon.spoke_correction.residual_motion` with
+    respect to the re-estimated pose, by central differences.
+    """
+    cov_pose = _fit_covariance(setup)
+    n = rotations.shape[0]
+    jac = np.empty((n, 3, 6))
+    step = 1e-6
+    for i in range(6):
+        parts = []
+        for sign in (1.0, -1.0):
+            delta = np.zeros(6)
+            delta[i] = sign * step
+            rot = rotation_from_local(delta[:3], np.eye(3))[None] @ rotations
+            res = residual_motion(
+                physics,
+                applied_rotations,
+                applied_translations_mm,
+                rot,
+                translations_mm + delta[3:],
+            )
+            parts.append(np.column_stack([res.in_plane_rad, res.shift_mm[:, :2]]))
+        jac[:, :, i] = (parts[0] - parts[1]) / (2 * step)
+    return jac @ cov_pose @ jac.transpose(0, 2, 1)
 
 
 def hybrid_pass(
@@ -325,7 +417,23 @@ def hybrid_pass(
     rot, trans, source = smooth_poses(estimator, setup, samples, times, **smooth)
     smooth_ms += (time.perf_counter() - t0) * 1e3
     residual = residual_motion(scanner.physics, applied_r, applied_d, rot, trans)
-    image, kx_m, ky_m, weights = _corrected_image(scanner, data, residual, reconstructor, combiner)
+    factor = np.ones(times.size)
+    if options.correction == "shrink":
+        cov = residual_covariance(scanner.physics, setup, applied_r, applied_d, rot, trans)
+        factor = supported_correction(residual, cov, chi2=options.shrink_chi2)
+    applied = replace(
+        residual,
+        in_plane_rad=factor * residual.in_plane_rad,
+        shift_mm=factor[:, None] * residual.shift_mm,
+    )
+    if reacquired.size == 0 and not np.any(factor):  # nothing to correct: the scan's own image
+        kx_m, ky_m = scanner.kx.copy(), scanner.ky.copy()
+        weights = reconstructor.weights.reshape(kx_m.shape).copy()
+        image = combiner.reconstruct(reconstructor, data)
+    else:
+        image, kx_m, ky_m, weights = _corrected_image(
+            scanner, data, applied, reconstructor, combiner
+        )
     pass_ms = (
         time.perf_counter() - start
     ) * 1e3 - scanner_ms  # the scanner's time is not the pass's
@@ -340,6 +448,7 @@ def hybrid_pass(
         applied_rotations=applied_r,
         applied_translations_mm=applied_d,
         residual=residual,
+        correction_factor=factor,
         kx=kx_m,
         ky=ky_m,
         weights=weights,
@@ -375,16 +484,5 @@ def _corrected_image(
         n=n,
         fov_mm=fov_mm,
     )
-    moved = Reconstructor(
-        kx_m,
-        ky_m,
-        n=n,
-        fov_mm=fov_mm,
-        method=reconstructor.method,  # type: ignore[arg-type]
-        cg_iterations=reconstructor.cg_iterations,
-        cg_tol=reconstructor.cg_tol,
-        cg_weighted=reconstructor.cg_weighted,
-        eps=reconstructor.operator.eps,
-        weights=weights,
-    )
+    moved = reconstructor.with_samples(kx_m, ky_m, weights=weights)
     return combiner.reconstruct(moved, corrected), kx_m, ky_m, weights

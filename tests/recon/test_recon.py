@@ -169,7 +169,7 @@ def test_bad_reconstructor_options():
     with pytest.raises(ValueError, match="method"):
         Reconstructor(kx, kx, n=8, fov_mm=10.0, method="sense")
     with pytest.raises(ValueError, match="density"):
-        Reconstructor(kx + np.arange(8) * 0.01, kx, n=8, fov_mm=10.0, density="voronoi")
+        Reconstructor(kx + np.arange(8) * 0.01, kx, n=8, fov_mm=10.0, density="bogus")
     op = NufftOperator(kx, kx, n=8, fov_mm=10.0)
     with pytest.raises(ValueError, match="shape"):
         op.forward(np.zeros((4, 4)))
