@@ -164,8 +164,10 @@ class ReconConfig(StrictModel):
         description="CG stops at this residual of the normal equations relative to its "
         "right-hand side",
     )
-    tikhonov: NonNegativeFloat = Field(
-        0.0, description="Tikhonov weight lambda of CG (0: none; image units)"
+    tikhonov: NonNegativeFloat | None = Field(
+        None,
+        description="Tikhonov weight lambda of CG (image units; default 0 without thermal "
+        "noise, 0.03 with it)",
     )
     coil_combination: Literal["sense", "rss"] = Field(
         "sense", description="SENSE with the reference maps, or root sum of squares"

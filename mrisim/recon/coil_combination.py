@@ -141,8 +141,9 @@ class CoilCombiner:
         if not self.coil_axis:
             return reconstructor.reconstruct(kspace)
         if reconstructor.method == "cg" and self.method == "sense" and self.maps is not None:
-            start = self.combine(self.coil_images(reconstructor, kspace, adjoint=True))
-            return reconstructor.reconstruct_sense(kspace, self.maps, self.correlation, start=start)
+            return reconstructor.reconstruct_sense(
+                kspace, self.maps, self.correlation, sense_weights=self.weights
+            )
         return self.combine(self.coil_images(reconstructor, kspace))
 
     def combine(self, coil_images: ArrayLike) -> NDArray:

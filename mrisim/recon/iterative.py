@@ -50,6 +50,7 @@ from scipy.sparse.linalg import LinearOperator, cg
 __all__ = [
     "DEFAULT_TOLERANCE",
     "DEFAULT_MAX_ITERATIONS",
+    "NOISY_TIKHONOV",
     "CgSettings",
     "ToeplitzNormal",
     "SenseNormal",
@@ -61,6 +62,10 @@ DEFAULT_TOLERANCE = 1e-4
 
 #: Default most CG iterations.
 DEFAULT_MAX_ITERATIONS = 100
+
+#: Default Tikhonov weight of a scenario with thermal noise (without: 0). Unregularised least
+#: squares near Nyquist amplifies the noise many times (``docs/receive.md``).
+NOISY_TIKHONOV = 0.03
 
 
 @dataclass(frozen=True)

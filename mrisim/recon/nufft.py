@@ -280,7 +280,7 @@ class Reconstructor:
         maps: ArrayLike,
         correlation: ArrayLike | None = None,
         *,
-        start: ArrayLike,
+        sense_weights: ArrayLike,
     ) -> NDArray[np.complex128]:
         """CG-SENSE: one image from every coil's k-space ``(n_coils, ...)``.
 
@@ -292,17 +292,17 @@ class Reconstructor:
             The reference sensitivity maps.
         correlation : array_like, shape (n_coils, n_coils), optional
             The channels' noise correlation.
-        start : array_like, shape (n, n)
-            The starting image (the SENSE-combined adjoint images).
+        sense_weights : array_like, shape (n_coils, n, n)
+            The SENSE combination weights ``u`` of the start, ``sum_c conj(u_c) x_c`` of
+            the coils' adjoint images
+            (:func:`mrisim.recon.coil_combination.sense_weights`).
         """
         k = np.asarray(kspace)
         normal = SenseNormal(self.toeplitz, maps, correlation)
-        rhs = normal.combine(np.stack([self._rhs(kc) for kc in k]))
+        adjoints = np.stack([self.adjoint_image(kc) for kc in k])
+        start = np.sum(np.conj(np.asarray(sense_weights)) * adjoints, axis=0)
+        coil_rhs = adjoints if self.cg.weighted else np.stack([self._rhs(kc) for kc in k])
         image, self.last_iterations = solve_normal_equations(
-            normal,
-            rhs,
-            np.asarray(start, dtype=np.complex128),
-            self.cg,
-            preconditioner=normal.gain,
+            normal, normal.combine(coil_rhs), start, self.cg, preconditioner=normal.gain
         )
         return image

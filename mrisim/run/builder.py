@@ -30,6 +30,7 @@ from mrisim.phantom.phantom2d import Phantom
 from mrisim.phantom.phantom3d import Phantom3D
 from mrisim.phantom.slice_profile import SliceProfile
 from mrisim.recon.coil_combination import CoilCombiner
+from mrisim.recon.iterative import NOISY_TIKHONOV
 from mrisim.recon.nufft import Reconstructor
 from mrisim.run.hybrid import HybridOptions, ReacquireOptions
 from mrisim.run.resources import RunSize, check_resources, run_size
@@ -100,7 +101,7 @@ def prepare(scenario: Scenario) -> RunInputs:
         density=scenario.recon.density,
         cg_iterations=scenario.recon.cg_iterations,
         cg_tol=scenario.recon.cg_tolerance,
-        tikhonov=scenario.recon.tikhonov,
+        tikhonov=_tikhonov(scenario),
     )
     combiner = CoilCombiner.for_receive(
         receive,
@@ -123,6 +124,13 @@ def prepare(scenario: Scenario) -> RunInputs:
         hybrid=hybrid_options(scenario.retrospective),
         extra_samples=_reacquisition_samples(scenario, motion, rng),
     )
+
+
+def _tikhonov(scenario: Scenario) -> float:
+    """``recon.tikhonov``, or its default: 0 without thermal noise, NOISY_TIKHONOV with it."""
+    if scenario.recon.tikhonov is not None:
+        return scenario.recon.tikhonov
+    return NOISY_TIKHONOV if scenario.acquisition.has_noise else 0.0
 
 
 def _run_info(scenario: Scenario) -> RunInfo:

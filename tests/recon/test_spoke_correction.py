@@ -123,6 +123,9 @@ BASE = {
     # noise-free tracker, one sample at every spoke, no delay
     "tracker": {"sigma_mm": 0.0, "sigma_vectors": 0.0, "latency_ms": 0, "reference": "geometry"},
     "retrospective": {"enabled": True, "generic_half_window_ms": 0},
+    # the correction itself, through the density-compensated adjoint (the ramp is the exact
+    # quadrature of moved evenly spread spokes); the hybrid's default is cg
+    "recon": {"method": "adjoint"},
     "estimators": ["oracle", "none"],
 }
 

@@ -146,6 +146,9 @@ def test_default_receive_chain_and_retrospective_leave_the_prospective_run_uncha
     data = copy.deepcopy(SMALL)
     data["acquisition"]["coils"] = {"count": 1, "model": "uniform"}
     data["retrospective"] = {"enabled": True}
+    # with a retrospective pass the reconstruction defaults to cg; asked for, the adjoint
+    assert parse_scenario(copy.deepcopy(data)).recon.method == "cg"
+    data["recon"] = {"method": "adjoint"}
     hybrid = run_scenario(parse_scenario(data))
     for label, res in plain.estimators.items():
         other = hybrid.estimators[label]
