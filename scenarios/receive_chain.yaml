@@ -16,6 +16,9 @@
 #   for the oracle, the generic local fit for static and none) and the residual in-plane motion
 #   corrected in the reconstruction. Pipe-Menon density weights, recomputed on the moved
 #   spokes (the analytic ramp assumes evenly spread angles; golden-angle spokes are not).
+# - Reconstruction: CG-SENSE with the Toeplitz normal operator (docs/receive.md, "Which
+#   reconstruction, and why"), Tikhonov 0.03 (the default with thermal noise), for the
+#   prospective images, the hybrid images and the gold standard alike.
 name: receive_chain
 seed: 0
 phantom: acr_slice1
@@ -32,7 +35,7 @@ acquisition:
     noise_correlation: 0.1
   snr: 40.0
 recon:
-  method: adjoint
+  method: cg               # iterative least squares (CG-SENSE) for prospective, hybrid and gold
   density: pipe_menon
   coil_combination: sense
 motion:

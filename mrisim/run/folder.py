@@ -35,9 +35,11 @@ Layout (lengths in mm, times in s, k in cycles/mm):
   ``applied_rotation``, ``applied_translation_mm``, ``spoke_times_s``, ``kx``,
   ``ky``, ``weights``, ``residual_in_plane_rad``, ``residual_shift_mm``,
   ``residual_through_plane_deg``, ``residual_through_plane_mm``,
-  ``rot_err_deg``, ``trans_err_mm``, ``reacquired`` (spoke indices) and, when
-  spokes were reacquired, ``reacquired_kspace``; attrs ``nrmse``, ``ssim``,
-  ``smoother``, ``added_scan_time_s``, ``smooth_ms``, ``pass_ms``
+  ``correction_factor``, ``correction_in_plane_deg``, ``correction_shift_mm``
+  (what was applied of the residual, per spoke), ``rot_err_deg``,
+  ``trans_err_mm``, ``reacquired`` (spoke indices) and, when spokes were
+  reacquired, ``reacquired_kspace``; attrs ``nrmse``, ``ssim``, ``smoother``,
+  ``added_scan_time_s``, ``smooth_ms``, ``pass_ms``
 """
 
 from __future__ import annotations
@@ -206,9 +208,9 @@ def _write_hybrid(g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm:
     _put(g, "weights", hybrid.weights, "(cycles/mm)^2", "density weights of the moved spokes")
     res = hybrid.residual
     _put(
-        g, "residual_in_plane_rad", res.in_plane_rad, "rad", "in-plane residual rotation corrected"
+        g, "residual_in_plane_rad", res.in_plane_rad, "rad", "in-plane residual rotation estimated"
     )
-    _put(g, "residual_shift_mm", res.shift_mm, "mm", "in-plane residual shift corrected")
+    _put(g, "residual_shift_mm", res.shift_mm, "mm", "in-plane residual shift estimated")
     _put(
         g,
         "residual_through_plane_deg",
@@ -223,6 +225,9 @@ def _write_hybrid(g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm:
         "mm",
         "residual z shift, not corrected",
     )
+    _put(g, "correction_factor", hybrid.correction_factor, "1", "fraction of the residual applied")
+    _put(g, "correction_in_plane_deg", hybrid.correction_in_plane_deg, "deg", "rotation applied")
+    _put(g, "correction_shift_mm", hybrid.correction_shift_mm, "mm", "in-plane shift applied")
     _put(g, "rot_err_deg", hybrid.rot_err_deg, "deg", "angle of the retrospective estimate's error")
     _put(g, "trans_err_mm", hybrid.trans_err_mm, "mm", "retrospective translation error")
     _put(g, "reacquired", hybrid.reacquired, "1", "indices of the spokes reacquired at the end")

@@ -116,6 +116,7 @@ def test_metrics_json_results_h5_and_figure(receive_run, tmp_path):
         assert g["reacquired"].shape == (6,)
         assert g["reacquired_kspace"].shape == (4, 6, 96)
         assert g.attrs["smoother"] == "generic"
+        assert g["correction_factor"].shape == (76,)
     assert (out / "comparison.png").stat().st_size > 0
 
 
