@@ -85,7 +85,8 @@ def test_the_oracles_hybrid_image_is_its_prospective_one():
 @pytest.mark.slow
 def test_a_well_corrected_estimator_is_not_made_worse():
     """Paired seeds: the hybrid of the static fit of a noisy tracker is within a tenth of
-    the noise floor of its prospective image (measured -0.02 to +0.02 of the floor)."""
+    the noise floor of its prospective image (measured +0.002, -0.014, -0.004 of the floor
+    0.074; correcting every residual in full: -0.027, -0.012, -0.048)."""
     excess = []
     for seed in (0, 1, 2):
         data = copy.deepcopy(PAIRED)
