@@ -5,7 +5,11 @@
 each estimator's scan with the run's :class:`~mrisim.scanner.scanner.Scanner`.
 The gold standard is the acquisition with zero residual motion (the oracle's):
 every spoke at its nominal coordinates. Every estimator's k-space goes through
-the same :class:`~mrisim.recon.nufft.Reconstructor`.
+the same :class:`~mrisim.recon.nufft.Reconstructor` and
+:class:`~mrisim.recon.coil_combination.CoilCombiner` as the gold standard and the
+noise floor, and the hybrid pass's moved reconstruction keeps their method and
+settings (:meth:`~mrisim.recon.nufft.Reconstructor.with_samples`): every NRMSE
+compares images of one reconstruction.
 """
 
 from __future__ import annotations
