@@ -32,9 +32,11 @@ finufft is tested (``tests/recon/test_iterative.py``).
 started from the density-compensated adjoint (SENSE-combined with coils), stops
 when the residual of the normal equations is at most ``tol`` times its right-hand
 side, ``||b - M x|| <= tol ||b||``, or after ``max_iterations``; the iterations
-used are recorded. The default tolerance of the scenario file
-(:data:`DEFAULT_TOLERANCE`) is where the image of the hybrid pass's scenario stops
-changing (``docs/receive.md``).
+used are recorded. The default tolerance (:data:`DEFAULT_TOLERANCE`, 1e-4) was
+chosen on the hybrid pass's scenario of ``docs/receive.md``: a tighter one is not
+better, since the iteration then fits what no image on the grid explains (the
+analytic phantom's k-space is not band-limited, and unregularised least squares
+near Nyquist is ill-conditioned), and a looser one stops near the adjoint.
 """
 
 from __future__ import annotations
