@@ -116,6 +116,7 @@ def test_metrics_json_results_h5_and_figure(receive_run, tmp_path):
         assert g["reacquired"].shape == (6,)
         assert g["reacquired_kspace"].shape == (4, 6, 96)
         assert g.attrs["smoother"] == "generic"
+        assert g["correction_factor"].shape == (76,)
     assert (out / "comparison.png").stat().st_size > 0
 
 
@@ -146,6 +147,9 @@ def test_default_receive_chain_and_retrospective_leave_the_prospective_run_uncha
     data = copy.deepcopy(SMALL)
     data["acquisition"]["coils"] = {"count": 1, "model": "uniform"}
     data["retrospective"] = {"enabled": True}
+    # with a retrospective pass the reconstruction defaults to cg; asked for, the adjoint
+    assert parse_scenario(copy.deepcopy(data)).recon.method == "cg"
+    data["recon"] = {"method": "adjoint"}
     hybrid = run_scenario(parse_scenario(data))
     for label, res in plain.estimators.items():
         other = hybrid.estimators[label]
