@@ -71,7 +71,7 @@ def test_module_class_estimator_reference(write_yaml, small_scenario):
     )
     scenario = load_scenario(write_yaml(small_scenario))
     check_scenario(scenario)
-    assert scenario.estimators[-1].label == "FirstSample"
+    assert scenario.estimators[-1].label == "first_sample"  # its class's name attribute
     small_scenario["estimators"][-1]["params"]["scale"] = -1.0
     assert "scale must be positive" in _error(write_yaml, small_scenario)
 

@@ -101,7 +101,24 @@ def check_pose(pose: object, label: str, spoke: int) -> Pose:
     if not np.all(np.isfinite(pose.translation_mm)):
         raise InvalidPoseError(f"{where}: the translation is not finite ({pose.translation_mm})")
     if not is_rotation(pose.rotation):
-        finite = np.all(np.isfinite(pose.rotation))
-        why = "not finite" if not finite else f"det {np.linalg.det(pose.rotation):.3g}"
-        raise InvalidPoseError(f"{where}: the rotation is not in SO(3) ({why})")
+        raise InvalidPoseError(
+            f"{where}: the rotation is not in SO(3) ({_rotation_fault(pose.rotation)})"
+        )
     return pose
+
+
+def _rotation_fault(rotation: np.ndarray) -> str:
+    """What keeps a 3x3 matrix out of SO(3), with the numbers shown to the digit that fails.
+
+    ``det 1.0010, |R^T R - I| 1.0e-03``: the determinant with four decimals
+    (more where four round it to 1), and the largest entry of ``R^T R - I``.
+    """
+    r = np.asarray(rotation, dtype=np.float64)
+    if not np.all(np.isfinite(r)):
+        return "not finite"
+    det = float(np.linalg.det(r))
+    decimals = 4
+    while decimals < 12 and f"{det:.{decimals}f}" == f"{1.0:.{decimals}f}":
+        decimals += 1
+    orthogonality = float(np.max(np.abs(r.T @ r - np.eye(3))))
+    return f"det {det:.{decimals}f}, |R^T R - I| {orthogonality:.1e}"

@@ -49,6 +49,9 @@ class SampleFeed:
         self._samples = samples
         self._arrivals = np.array([s.arrival_s for s in samples])
         self._next = 0
+        #: The contract call in progress, or the last one made: ``reset``,
+        #: ``update`` or ``predict`` (what a failure names).
+        self.stage = "reset"
         estimator.reset(setup)
 
     @property
@@ -68,9 +71,11 @@ class SampleFeed:
         """
         start = time.perf_counter()
         n = len(self._samples)
+        self.stage = "update"
         while self._next < n and self._arrivals[self._next] <= t_s + ARRIVAL_TOL_S:
             self.estimator.update(self._samples[self._next])
             self._next += 1
+        self.stage = "predict"
         pose = self.estimator.predict(t_s)
         return pose, (time.perf_counter() - start) * 1e3
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import json
+import re
 import sys
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -34,7 +35,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from mrisim.config import format_validation_error
+from mrisim.config import LABEL_PATTERN, format_validation_error
 from mrisim.errors import MrisimInputError
 from mrisim.estimators.contract import CONTRACT_METHODS
 from mrisim.estimators.params import EstimatorParams
@@ -140,10 +141,24 @@ def registered_names() -> list[str]:
     return sorted(set(BUILTINS) | set(_entry_points()))
 
 
-def label_of(kind: str, name: str | None = None) -> str:
-    """The label of an estimator in results: ``name``, else the kind (its class for
-    ``module:Class``)."""
-    return name or kind.rsplit(":", 1)[-1]
+def label_of(kind: str, name: str | None = None, *, search_dir: Path | None = None) -> str:
+    """The label of an estimator in results.
+
+    ``name`` when given; else the kind for a built-in or entry-point name; for
+    a ``module:Class`` plug-in, the class's ``name`` attribute when it is a
+    valid label (``hold_last``), else the class name (``HoldLast``).
+    """
+    if name:
+        return name
+    if ":" not in kind:
+        return kind
+    class_name = kind.rsplit(":", 1)[-1]
+    try:
+        cls = estimator_class(kind, where=None, search_dir=search_dir)
+    except MrisimInputError:  # reported where the kind is checked; the label is only a name
+        return class_name
+    own = getattr(cls, "name", None)
+    return own if isinstance(own, str) and re.fullmatch(LABEL_PATTERN, own) else class_name
 
 
 @contextmanager

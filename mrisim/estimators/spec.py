@@ -48,8 +48,8 @@ class EstimatorSpec(StrictModel):
         A built-in or entry-point name, or ``package.module:Class``
         (``estimator:`` is accepted as another spelling, as study files use).
     name : str, optional
-        Label in the results; default the kind (the class name for
-        ``module:Class``).
+        Label in the results; default the kind (for ``module:Class``, the
+        class's ``name`` attribute, else the class name).
     params : dict
         Constructor keywords; after validation, every parameter with its
         default filled in.
@@ -91,7 +91,7 @@ class EstimatorSpec(StrictModel):
 
     @property
     def label(self) -> str:
-        """The name used in results: ``name``, else the kind (its class for module:Class)."""
+        """The name used in results (:func:`~mrisim.estimators.registry.label_of`)."""
         return label_of(self.kind, self.name)
 
     def with_params(self, **changes: Any) -> EstimatorSpec:

@@ -295,6 +295,13 @@ METRIC_COLUMNS: tuple[str, ...] = tuple(
 )
 
 
+def _table_number(value: float, decimals: int) -> str:
+    """A table cell: ``decimals`` fixed digits, scientific notation from 1e4 up."""
+    if np.isfinite(value) and abs(value) >= 1e4:
+        return f"{value:.3e}"
+    return f"{value:.{decimals}f}"
+
+
 def metrics_table(records: Mapping[str, EstimatorMetrics], *, markdown: bool = False) -> str:
     """The records as a table, one line per estimator.
 
@@ -332,17 +339,39 @@ def metrics_table(records: Mapping[str, EstimatorMetrics], *, markdown: bool = F
                 line += f" {h_nrmse} | {h_ssim} |"
             lines.append(line)
         return "\n".join(lines)
-    head = f"{'estimator':<16}{'NRMSE':>8}{'SSIM':>8}{'rot deg':>10}{'trans mm':>10}{'step ms':>10}"
+    columns = [("NRMSE", 8, 4), ("SSIM", 8, 4), ("rot deg", 10, 4), ("trans mm", 10, 4)]
+    columns.append(("step ms", 10, 3))
     if hybrid:
-        head += f"{'hyb NRMSE':>11}{'hyb SSIM':>10}"
-    lines = [head]
+        columns += [("hyb NRMSE", 11, 4), ("hyb SSIM", 10, 4)]
+    rows = []
     for name, m in records.items():
-        line = (
-            f"{name:<16}{m.nrmse:>8.4f}{m.ssim:>8.4f}{m.rot_err_mean_deg:>10.4f}"
-            f"{m.trans_err_mean_mm:>10.4f}{m.step_median_ms:>10.3f}"
-        )
+        values: list[float | None] = [
+            m.nrmse,
+            m.ssim,
+            m.rot_err_mean_deg,
+            m.trans_err_mean_mm,
+            m.step_median_ms,
+        ]
         if hybrid:
-            h_nrmse, h_ssim = hyb(m, ".4f")
-            line += f"{h_nrmse:>11}{h_ssim:>10}"
+            values += [None, None] if m.hybrid is None else [m.hybrid.nrmse, m.hybrid.ssim]
+        cells = [
+            "-" if v is None else _table_number(v, decimals)
+            for v, (_, _, decimals) in zip(values, columns, strict=True)
+        ]
+        rows.append((name, cells))
+    # Each column at least as wide as its default, and two spaces wider than its widest cell.
+    name_width = max([16] + [len(name) + 2 for name, _ in rows])
+    widths = [
+        max([width] + [len(cells[j]) + 2 for _, cells in rows])
+        for j, (_, width, _) in enumerate(columns)
+    ]
+    head = f"{'estimator':<{name_width}}" + "".join(
+        f"{title:>{w}}" for (title, _, _), w in zip(columns, widths, strict=True)
+    )
+    lines = [head]
+    for name, cells in rows:
+        line = f"{name:<{name_width}}" + "".join(
+            f"{c:>{w}}" for c, w in zip(cells, widths, strict=True)
+        )
         lines.append(line)
     return "\n".join(lines)

@@ -81,7 +81,8 @@ class EstimatorFailure:
     label : str
         Its name in the results.
     message : str
-        One line: ``estimator 'NAME' failed at spoke S: ValueError: ...``.
+        One line naming the stage: ``estimator 'NAME' failed at spoke S in update:
+        ValueError: ...`` (:data:`~mrisim.scanner.prospective.STAGES`).
     """
 
     label: str
@@ -280,8 +281,9 @@ class RunResult:
 def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
     """Scan every estimator of a run, reconstruct and score it against the gold standard.
 
-    An estimator that fails (raises in its constructor, ``reset``, ``update``
-    or ``predict``, or returns an invalid pose) is recorded in
+    An estimator that fails (raises in its constructor, ``reset``, ``update``,
+    ``predict`` or ``smooth``, or returns an invalid pose) is recorded, with the
+    stage it failed in, in
     :attr:`RunResult.failures` and costs only itself: the others are run and
     scored as usual. With coils, each estimator's acquisition goes through
     every coil and the images are combined; with thermal noise each gets its
@@ -308,7 +310,7 @@ def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
             except MrisimInputError:
                 raise
             except Exception as exc:  # a plug-in's constructor: it costs only itself
-                raise EstimatorFailed(label, None, exc) from exc
+                raise EstimatorFailed(label, None, exc, stage="construction") from exc
             results[label] = _score(inputs, gold_image, label, i, estimator, noise, progress)
         except EstimatorFailed as exc:
             failures[label] = EstimatorFailure(label, exc.message)
@@ -370,7 +372,7 @@ def _score(
         except EstimatorFailed:
             raise
         except Exception as exc:  # its smooth step is the estimator's own code too
-            raise EstimatorFailed(label, None, exc) from exc
+            raise EstimatorFailed(label, None, exc, stage="smooth") from exc
     return EstimatorResult(
         acquisition=acq,
         image=image,

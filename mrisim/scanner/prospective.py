@@ -22,7 +22,11 @@ from mrisim.estimators.feed import SampleFeed
 from mrisim.geometry.pose import Pose
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
-__all__ = ["AcquisitionResult", "EstimatorFailed", "ProspectiveScan"]
+__all__ = ["AcquisitionResult", "EstimatorFailed", "ProspectiveScan", "STAGES"]
+
+
+#: Where an estimator's own code runs, in the order a run calls it.
+STAGES = ("construction", "reset", "update", "predict", "smooth")
 
 
 class EstimatorFailed(RuntimeError):
@@ -33,15 +37,23 @@ class EstimatorFailed(RuntimeError):
     label : str
         The estimator's name in the results.
     spoke : int or None
-        The spoke at which it failed (None: in ``reset``).
+        The spoke at which it failed (None: outside the spoke loop).
+    stage : str
+        The call that failed, one of :data:`STAGES`: ``construction`` (its
+        ``__init__``), ``reset``, ``update``, ``predict`` (an invalid pose
+        counts as ``predict``'s) or ``smooth`` (the hybrid pass).
     message : str
-        One line: ``estimator 'NAME' failed at spoke S: ValueError: ...``.
+        One line: ``estimator 'NAME' failed at spoke S in update: ValueError: ...``.
     """
 
-    def __init__(self, label: str, spoke: int | None, cause: BaseException) -> None:
-        where = "in reset" if spoke is None else f"at spoke {spoke}"
+    def __init__(
+        self, label: str, spoke: int | None, cause: BaseException, *, stage: str
+    ) -> None:
+        if stage not in STAGES:
+            raise ValueError(f"stage {stage!r}; allowed: {', '.join(STAGES)}")
+        where = f"in {stage}" if spoke is None else f"at spoke {spoke} in {stage}"
         detail = str(cause).splitlines()[0] if str(cause) else ""
-        self.label, self.spoke = label, spoke
+        self.label, self.spoke, self.stage = label, spoke, stage
         self.message = f"estimator {label!r} failed {where}: {type(cause).__name__}: {detail}"
         super().__init__(self.message)
 
@@ -115,7 +127,7 @@ class ProspectiveScan:
         try:
             self._feed = SampleFeed(estimator, setup, samples)
         except Exception as exc:  # the estimator's own code: it costs only this estimator
-            raise EstimatorFailed(label, None, exc) from exc
+            raise EstimatorFailed(label, None, exc, stage="reset") from exc
         self.n_recorded = 0
 
     def next_pose(self, t_s: float) -> tuple[Pose, float]:
@@ -127,13 +139,13 @@ class ProspectiveScan:
         ------
         EstimatorFailed
             The estimator raised or returned an invalid pose; the message names
-            it and the spoke (counted from the scan's first).
+            it, the spoke (counted from the scan's first) and the call.
         """
         spoke = self.n_recorded
         try:
             pose_hat, step_ms = self._feed.step(t_s)
             check_pose(pose_hat, self.label, spoke)
         except Exception as exc:  # the estimator's own code: it costs only this estimator
-            raise EstimatorFailed(self.label, spoke, exc) from exc
+            raise EstimatorFailed(self.label, spoke, exc, stage=self._feed.stage) from exc
         self.n_recorded += 1
         return pose_hat, step_ms

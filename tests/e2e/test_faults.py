@@ -53,6 +53,16 @@ PLUGINS = textwrap.dedent(
             raise RuntimeError("licence server unreachable")
 
 
+    class BrokenReset(_Base):
+        def reset(self, setup):
+            raise RuntimeError("clock not set")
+
+
+    class BrokenSmooth(_Base):
+        def smooth(self, setup, samples, times_s):
+            raise FloatingPointError("singular window")
+
+
     class Interrupts(_Base):
         def update(self, sample):
             if sample.t_s >= self.at_s:
@@ -83,10 +93,11 @@ def _run(path, out):
 @pytest.mark.parametrize(
     ("kind", "message"),
     [
-        ("Raises", "estimator 'raises' failed at spoke 11: ValueError: negative variance"),
-        ("WrongType", "estimator 'wrongtype' failed at spoke 0: InvalidPoseError: "),
-        ("NanShift", "failed at spoke 10: InvalidPoseError: .*the translation is not finite"),
-        ("BrokenInit", "estimator 'brokeninit' failed in reset: RuntimeError: licence server"),
+        ("Raises", "estimator 'raises' failed at spoke 11 in update: ValueError: negative variance"),
+        ("WrongType", "estimator 'wrongtype' failed at spoke 0 in predict: InvalidPoseError: "),
+        ("NanShift", "at spoke 10 in predict: InvalidPoseError: .*the translation is not finite"),
+        ("BrokenReset", "estimator 'brokenreset' failed in reset: RuntimeError: clock not set"),
+        ("BrokenInit", "estimator 'brokeninit' failed in construction: RuntimeError: licence"),
     ],
 )
 def test_a_failing_estimator_costs_only_itself(scenario, tmp_path, capsys, kind, message):
@@ -102,6 +113,16 @@ def test_a_failing_estimator_costs_only_itself(scenario, tmp_path, capsys, kind,
     assert (out / "comparison.png").is_file() and (out / "results.h5").is_file()
 
 
+def test_a_failing_smooth_is_named_as_the_smooth_stage(scenario, small_scenario, tmp_path, capsys):
+    small_scenario["retrospective"] = {"enabled": True}
+    out = tmp_path / "res"
+    assert _run(scenario("BrokenSmooth"), out) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "mrisim: estimator 'brokensmooth' failed in smooth: FloatingPointError: singular window"
+    ]
+
+
 def test_the_invalid_pose_message_blames_the_rotation_when_it_is_the_rotation():
     import numpy as np
 
@@ -110,6 +131,13 @@ def test_the_invalid_pose_message_blames_the_rotation_when_it_is_the_rotation():
 
     with pytest.raises(InvalidPoseError, match="rotation is not in SO\\(3\\)"):
         check_pose(Pose(np.diag([1.0, 1.0, -1.0]), np.zeros(3)), "x", 3)
+    # the number that failed, to the digit that fails (det 1.001 used to print as "det 1")
+    with pytest.raises(InvalidPoseError, match=r"\(det 1\.0010, \|R\^T R - I\| 2\.0e-03\)$"):
+        check_pose(Pose(np.diag([1.0, 1.0, 1.001]), np.zeros(3)), "x", 3)
+    with pytest.raises(InvalidPoseError, match=r"\(det 1\.00002, "):
+        check_pose(Pose(np.diag([1.0, 1.0, 1.00002]), np.zeros(3)), "x", 3)
+    with pytest.raises(InvalidPoseError, match=r"\(not finite\)$"):
+        check_pose(Pose(np.full((3, 3), np.nan), np.zeros(3)), "x", 3)
     with pytest.raises(InvalidPoseError, match="translation is not finite"):
         check_pose(Pose(np.eye(3), [0.0, np.inf, 0.0]), "x", 3)
 

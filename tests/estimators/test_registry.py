@@ -79,7 +79,7 @@ def test_typed_parameters_are_checked_and_resolved():
         EstimatorSpec.model_validate({"kind": "hankel", "params": {"window": 11}})
     # plain-keyword plug-ins get their signature's defaults filled in
     plain = EstimatorSpec.model_validate("plugin_estimator:FirstSample")
-    assert plain.params == {"scale": 1.0} and plain.label == "FirstSample"
+    assert plain.params == {"scale": 1.0} and plain.label == "first_sample"
     with pytest.raises(ValueError, match="unknown parameter 'w'"):
         EstimatorSpec.model_validate({"kind": "plugin_estimator:FirstSample", "params": {"w": 1}})
 

@@ -190,10 +190,10 @@ def test_a_plugin_beside_the_study_file_is_found_there(tmp_path):
     assert [v.key for v in study_variants(spec)] == [
         ("static", None),
         ("first", None),
-        ("FirstSample", 2.0),
+        ("first_sample", 2.0),  # the class's name attribute
     ]
     summary = run_study(path, out_dir=tmp_path / "out", workers=2, progress=False)
-    assert [r["estimator"] for r in summary["rows"]] == ["static", "first", "FirstSample"]
+    assert [r["estimator"] for r in summary["rows"]] == ["static", "first", "first_sample"]
     bad = tiny_study(
         folder,
         sweeps=[{"estimator": "study_side_plugin:FirstSample", "param": "scale", "values": [-1.0]}],

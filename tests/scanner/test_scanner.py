@@ -204,5 +204,5 @@ def test_spokes_recorded_again_count_on_from_the_scan():
     t_end = prep.spoke_times_s[-1]
     times = t_end + 0.005 * np.arange(1, 3)
     true_r, true_d = prep.motion.rotations_translations(times)
-    with pytest.raises(EstimatorFailed, match="failed at spoke 41: ValueError: late"):
+    with pytest.raises(EstimatorFailed, match="failed at spoke 41 in predict: ValueError: late"):
         prep.scanner.record(scan, true_r, true_d, spokes=[3, 7], times_s=times)
