@@ -46,9 +46,7 @@ class EstimatorFailed(RuntimeError):
         One line: ``estimator 'NAME' failed at spoke S in update: ValueError: ...``.
     """
 
-    def __init__(
-        self, label: str, spoke: int | None, cause: BaseException, *, stage: str
-    ) -> None:
+    def __init__(self, label: str, spoke: int | None, cause: BaseException, *, stage: str) -> None:
         if stage not in STAGES:
             raise ValueError(f"stage {stage!r}; allowed: {', '.join(STAGES)}")
         where = f"in {stage}" if spoke is None else f"at spoke {spoke} in {stage}"

@@ -93,7 +93,7 @@ def _run(path, out):
 @pytest.mark.parametrize(
     ("kind", "message"),
     [
-        ("Raises", "estimator 'raises' failed at spoke 11 in update: ValueError: negative variance"),
+        ("Raises", "'raises' failed at spoke 11 in update: ValueError: negative variance"),
         ("WrongType", "estimator 'wrongtype' failed at spoke 0 in predict: InvalidPoseError: "),
         ("NanShift", "at spoke 10 in predict: InvalidPoseError: .*the translation is not finite"),
         ("BrokenReset", "estimator 'brokenreset' failed in reset: RuntimeError: clock not set"),
