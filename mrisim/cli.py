@@ -165,11 +165,23 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 def _list_presets() -> None:
     from mrisim.tracker.presets import list_presets, load_preset
+    from mrisim.tracker.spec import TrackerSpec, lever_arm_mm
 
+    default = TrackerSpec()
+    points, vectors = default.geometry()
+    print(
+        f"tracker default: {points.shape[1]} points, sigma_mm {default.sigma_mm:g}; "
+        f"{vectors.shape[1]} unit vectors, sigma_vectors {default.resolved_sigma_vectors():.3g} "
+        f"(sigma_mm / the lever arm, {lever_arm_mm(points):.1f} mm)"
+    )
     print("tracker presets (tracker: {preset: NAME}):")
     for name in list_presets():
         preset = load_preset(name)
-        print(f"  {name:<18} {preset.kind}: {preset.description}")
+        spec = TrackerSpec(preset=name)
+        noise = f"sigma_mm {spec.sigma_mm:g}"
+        if spec.geometry()[1].size:
+            noise += f", sigma_vectors {spec.resolved_sigma_vectors():.3g}"
+        print(f"  {name:<18} {preset.kind}: {preset.description} [{noise}]")
 
 
 def _cmd_warmup(args: argparse.Namespace) -> int:

@@ -29,12 +29,49 @@ from mrisim.tracker.presets import apply_preset
 from mrisim.tracker.samples import default_points_mm, default_vectors, geometry_problem
 from mrisim.tracker.timing import TimingModel
 
-__all__ = ["TrackerSpec", "CalibrationErrorSpec", "tracker_models", "check_realism"]
+__all__ = [
+    "TrackerSpec",
+    "CalibrationErrorSpec",
+    "tracker_models",
+    "check_realism",
+    "lever_arm_mm",
+    "default_sigma_vectors",
+]
 
 #: A calibration error beyond this many degrees is a wrong calibration, not an error.
 MAX_CALIBRATION_DEG = 30.0
 
 Vector3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+
+
+def lever_arm_mm(points_mm: np.ndarray) -> float:
+    """The marker's lever arm: RMS distance of its points (3 x n, mm) from their centroid."""
+    points = np.asarray(points_mm, dtype=np.float64).reshape(3, -1)
+    offsets = points - points.mean(axis=1, keepdims=True)
+    return float(np.sqrt(np.mean(np.sum(offsets**2, axis=0))))
+
+
+def default_sigma_vectors(points_mm: np.ndarray, sigma_mm: float, vector_length: float) -> float:
+    """``sigma_vectors`` when a scenario does not give it: ``sigma_mm`` over the lever arm.
+
+    A marker that measures its points to ``sigma_mm`` knows its orientation to
+    about ``sigma_mm / L`` radians, ``L`` its lever arm (:func:`lever_arm_mm`);
+    an orientation vector of length ``vector_length`` then has that times its
+    length of noise per coordinate. The default marker (4 points, L = 58.1 mm)
+    at ``sigma_mm`` 0.1 gets 0.00172 on unit vectors, 0.1 degree.
+
+    Raises
+    ------
+    ValueError
+        A marker of coincident points (no lever arm): no default, give ``sigma_vectors``.
+    """
+    lever = lever_arm_mm(points_mm)
+    if lever < 1e-9:
+        raise ValueError(
+            "sigma_vectors: the marker points coincide (no lever arm to derive a default "
+            "from); give sigma_vectors"
+        )
+    return sigma_mm * vector_length / lever
 
 
 class CalibrationErrorSpec(StrictModel):
@@ -125,7 +162,10 @@ class TrackerSpec(StrictModel):
         0.1, le=1e3, description="noise sigma of each point coordinate (mm)"
     )
     sigma_vectors: NonNegativeFloat | None = Field(
-        None, le=1e3, description="noise sigma of each vector coordinate; default sigma_mm"
+        None,
+        le=1e3,
+        description="noise sigma of each vector coordinate; default sigma_mm * "
+        "vector_length / the marker's lever arm (RMS distance of its points from their centroid)",
     )
     period_ms: PositiveFloat | None = Field(
         None, le=1e6, description="sample period (ms); default one TR"
@@ -186,14 +226,15 @@ class TrackerSpec(StrictModel):
 
     @model_validator(mode="after")
     def _determines_the_pose(self) -> TrackerSpec:
-        config = self.to_config(1.0)
-        problem = geometry_problem(config.points_mm, config.vectors)
+        problem = geometry_problem(*self.geometry())
         if problem is not None:
             raise ValueError(f"the tracker geometry does not determine the pose: {problem}")
+        self.to_config(1.0)  # and everything else converts
         return self
 
-    def to_config(self, tr_ms: float) -> TrackerConfig:
-        """The :class:`TrackerConfig` for a sequence with this TR."""
+    def geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """The marker points (3 x N, mm) and orientation vectors (3 x M, scaled) at the
+        reference pose."""
         points = default_points_mm() if self.points_mm is None else np.array(self.points_mm).T
         if self.vectors is None:
             vecs = default_vectors()
@@ -201,11 +242,25 @@ class TrackerSpec(StrictModel):
             vecs = np.array(self.vectors, dtype=np.float64).T.reshape(3, -1)
         if vecs.size:
             vecs = vecs / np.linalg.norm(vecs, axis=0) * self.vector_length
+        return points.reshape(3, -1), vecs.reshape(3, -1)
+
+    def resolved_sigma_vectors(self) -> float:
+        """``sigma_vectors``, or its default (:func:`default_sigma_vectors`)."""
+        if self.sigma_vectors is not None:
+            return self.sigma_vectors
+        points, vecs = self.geometry()
+        if not vecs.size:  # no vectors: it applies to nothing (kept as it was)
+            return self.sigma_mm
+        return default_sigma_vectors(points, self.sigma_mm, self.vector_length)
+
+    def to_config(self, tr_ms: float) -> TrackerConfig:
+        """The :class:`TrackerConfig` for a sequence with this TR."""
+        points, vecs = self.geometry()
         return TrackerConfig(
-            points_mm=points.reshape(3, -1),
-            vectors=vecs.reshape(3, -1),
+            points_mm=points,
+            vectors=vecs,
             sigma_points_mm=self.sigma_mm,
-            sigma_vectors=self.sigma_mm if self.sigma_vectors is None else self.sigma_vectors,
+            sigma_vectors=self.resolved_sigma_vectors(),
             period_s=(tr_ms if self.period_ms is None else self.period_ms) / 1e3,
             latency_s=(tr_ms if self.latency_ms is None else self.latency_ms) / 1e3,
             dropout_probability=self.dropout_probability,

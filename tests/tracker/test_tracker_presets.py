@@ -28,7 +28,7 @@ def test_every_shipped_preset_is_valid_cited_and_usable():
         assert b_rank == 4, f"{name}: the points and vectors must fix a pose (B of rank 12)"
 
 
-def test_the_paper_preset_is_the_default_tracker_with_the_papers_sigmas():
+def test_the_paper_preset_has_the_papers_sigmas():
     spec = parse_scenario({"estimators": ["static"], "tracker": {"preset": "paper_em"}}).tracker
     assert spec.sigma_mm == 0.1 and spec.sigma_vectors == 0.1
     assert spec.period_ms is None and spec.latency_ms is None
