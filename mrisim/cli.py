@@ -50,13 +50,13 @@ def _parser() -> argparse.ArgumentParser:
 
     run = command("run", "simulate a scenario and write its results")
     run.add_argument("scenario", type=Path, help="scenario YAML file")
-    run.add_argument("--out", type=Path, help="output folder (default results/NAME)")
+    run.add_argument("--out", type=Path, help="output folder (default mrisim-runs/NAME)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     run.add_argument("--ismrmrd", action="store_true", help="also write ISMRMRD raw data")
     run.add_argument("--nifti", action="store_true", help="also write NIfTI images")
     val = command("validate", "check a scenario file as run would, and exit")
     val.add_argument("scenario", type=Path)
-    val.add_argument("--out", type=Path, help="output folder to check (default results/NAME)")
+    val.add_argument("--out", type=Path, help="output folder to check (default mrisim-runs/NAME)")
     command("list", "list the estimators, tracker presets and phantoms")
     command("warmup", "compile the numba kernels into their cache (once per install)")
     experiments = {
@@ -92,7 +92,7 @@ def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
     """The one set of options of ``sweep``, ``study``, ``robustness`` and ``latency``."""
     sub.add_argument("file", type=Path, help=file_help)
     sub.add_argument(
-        "--out", type=Path, help="output folder (default: the file's output, else results/NAME)"
+        "--out", type=Path, help="output folder (default: the file's output, else mrisim-runs/NAME)"
     )
     sub.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
     sub.add_argument("--workers", type=int, help="local worker processes (default: all cores)")

@@ -33,6 +33,7 @@ from mrisim.errors import MrisimInputError
 __all__ = [
     "MARKER",
     "RESULTS_DIR",
+    "RUNS_DIR",
     "check_output_dir",
     "check_writable_file",
     "atomic_output_dir",
@@ -198,21 +199,25 @@ def record_file(path: str | Path) -> None:
         tmp.replace(marker)
 
 
-#: Where results go by default: ``results/NAME`` under the current folder.
+#: The committed results, which only ``mrisim figures`` writes (under its ``--results``).
 RESULTS_DIR = Path("results")
 
+#: Where runs go by default: ``mrisim-runs/NAME`` under the current folder (git-ignored in
+#: a clone), so that a run never edits the committed :data:`RESULTS_DIR`.
+RUNS_DIR = Path("mrisim-runs")
 
-def run_output_dir(name: str, *, results_dir: str | Path = RESULTS_DIR) -> Path:
+
+def run_output_dir(name: str, *, results_dir: str | Path = RUNS_DIR) -> Path:
     """The default folder of a run's (or a study's) results: ``results_dir/NAME``.
 
-    ``mrisim run`` without ``--out`` writes there, ``mrisim figures`` writes
-    each scenario and study under its ``--results`` this way.
+    ``mrisim run`` without ``--out`` writes under :data:`RUNS_DIR`; ``mrisim
+    figures`` passes its ``--results`` (``results/``) for each scenario and study.
     """
     return Path(results_dir) / name
 
 
 def study_output_dir(name: str, output: str | None, base_dir: Path | None) -> Path:
-    """A study file's output folder: its ``output`` relative to the file, else results/NAME."""
+    """A study file's output folder: its ``output`` relative to the file, else mrisim-runs/NAME."""
     if output is None:
         return run_output_dir(name)
     return (base_dir or Path.cwd()) / output

@@ -4,7 +4,7 @@ Every experiment is run the same way by :func:`run_experiment`:
 
 1. the timer starts and the file is loaded and validated (:meth:`Experiment.load`);
 2. the output folder is placed by the one rule (``--out DIR``, else the
-   file's ``output``, else ``results/NAME``; :func:`mrisim.output.study_output_dir`)
+   file's ``output``, else ``mrisim-runs/NAME``; :func:`mrisim.output.study_output_dir`)
    and checked before anything runs;
 3. the experiment's jobs go, batch by batch, through the one
    :func:`~mrisim.experiments.parallel.parallel_map` (local processes or a
@@ -164,7 +164,7 @@ class FileExperiment:
     """What the study kinds share: a spec read from a file, written into one folder.
 
     The spec has ``name``, ``source`` and ``output_dir()`` (its ``output``
-    relative to the file, else ``results/NAME``); the folder is replaced
+    relative to the file, else ``mrisim-runs/NAME``); the folder is replaced
     atomically. A subclass sets :attr:`kind` and :attr:`loader` and writes the
     rest of :class:`Experiment`: ``batches``, ``rows``, ``write`` and
     ``closing_line``.
@@ -189,7 +189,7 @@ class FileExperiment:
         return self.spec.name
 
     def output(self, out: Path | None) -> tuple[Path, str]:
-        """``--out DIR``, else the file's ``output``, else results/NAME."""
+        """``--out DIR``, else the file's ``output``, else mrisim-runs/NAME."""
         return output_folder(out, self.spec.output_dir(), source=self.spec.source)
 
     def check_output(self, ctx: RunContext) -> None:
@@ -230,7 +230,7 @@ def run_file(
         The file.
     out_dir : Path, optional
         Output folder; default the file's ``output`` (relative to the file),
-        else ``results/NAME``. Replaced atomically: it appears complete or is
+        else ``mrisim-runs/NAME``. Replaced atomically: it appears complete or is
         left as it was.
     workers : int, optional
         Local worker processes (default: all cores); 1 runs in this process.
@@ -265,7 +265,7 @@ def output_folder(out: Path | None, default: Path, *, source: str | None) -> tup
     """The one output rule: ``--out DIR`` if given, else the file's own folder.
 
     ``default`` is the file's ``output`` relative to the file, else
-    ``results/NAME`` (:func:`mrisim.output.study_output_dir`). Returns the
+    ``mrisim-runs/NAME`` (:func:`mrisim.output.study_output_dir`). Returns the
     folder and what names it, for messages.
     """
     if out is not None:
@@ -290,7 +290,7 @@ def run_experiment(
         The loaded experiment (``SweepExperiment.load(path)``, ...).
     out : path, optional
         The output folder (``--out DIR``); default the file's ``output``, else
-        ``results/NAME``.
+        ``mrisim-runs/NAME``.
     scheduler : str, optional
         Address of a running dask.distributed scheduler; local processes if None.
     workers : int, optional

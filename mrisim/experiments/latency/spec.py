@@ -209,7 +209,7 @@ class LatencySpec(StrictModel):
         return self.spoke_ms / 1e3
 
     def output_dir(self) -> Path:
-        """``output`` relative to the study file, else results/NAME."""
+        """``output`` relative to the study file, else mrisim-runs/NAME."""
         return study_output_dir(self.name, self.output, self.base_dir)
 
 

@@ -151,7 +151,7 @@ class RecoverySpec(StrictModel):
 class RobustnessSpec(StrictModel):
     """A validated robustness study file."""
 
-    name: Label = Field("robustness", description="label; default output results/NAME")
+    name: Label = Field("robustness", description="label; default output mrisim-runs/NAME")
     scenario: str = Field(description="base scenario YAML, relative to this file")
     seeds: int | GridValues = Field(10, description="a count (seeds 0..n-1) or a list of seeds")
     output: str | None = Field(None, description="output folder, relative to this file")
@@ -205,7 +205,7 @@ class RobustnessSpec(StrictModel):
         return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
 
     def output_dir(self) -> Path:
-        """Where the results go: ``output`` relative to the file, else results/NAME."""
+        """Where the results go: ``output`` relative to the file, else mrisim-runs/NAME."""
         return study_output_dir(self.name, self.output, self.base_dir)
 
     def scenario_path(self) -> Path:

@@ -149,7 +149,7 @@ class EstimatorSweep(StrictModel):
 class StudySpec(StrictModel):
     """A validated study file."""
 
-    name: Label = Field("study", description="label; default output results/NAME")
+    name: Label = Field("study", description="label; default output mrisim-runs/NAME")
     seed: Int = Field(0, ge=0, lt=2**63, description="seed of the motion and tracker noise")
     duration_s: PositiveFloat = Field(description="length of every trace (s)")
     sample_period_ms: PositiveFloat | None = Field(
@@ -284,7 +284,7 @@ class StudySpec(StrictModel):
         return replace(config, period_s=self.period_s, latency_s=self.latency_s)
 
     def output_dir(self) -> Path:
-        """Where the results go: ``output`` relative to the study file, else results/NAME."""
+        """Where the results go: ``output`` relative to the study file, else mrisim-runs/NAME."""
         return study_output_dir(self.name, self.output, self.base_dir)
 
     def sweep(self, label: str) -> EstimatorSweep:

@@ -317,7 +317,7 @@ class SweepExperiment:
         return self.spec.name
 
     def output(self, out: Path | None) -> tuple[Path, str]:
-        """``--out DIR``, else the folder of the file's ``output`` (``results/NAME``).
+        """``--out DIR``, else the folder of the file's ``output`` (``mrisim-runs/NAME``).
 
         The table goes inside the folder under the file name of the sweep's
         ``output`` (default ``sweep.csv``). An ``out`` ending in ``.csv`` is the
@@ -427,7 +427,7 @@ def run_sweep(
     out : path, optional
         The output folder; the table goes inside it under the file name of the
         sweep's ``output`` (default ``sweep.csv``). Default the folder of
-        ``output`` (``results/NAME``). A path ending in ``.csv`` is the table
+        ``output`` (``mrisim-runs/NAME``). A path ending in ``.csv`` is the table
         itself (deprecated).
     fresh : bool
         Rerun every point (the table, if it is this sweep's, is replaced).

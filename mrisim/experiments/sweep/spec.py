@@ -19,6 +19,7 @@ from mrisim import __version__
 from mrisim.config import GridValues, Label, StrictModel, load_yaml, validate_model
 from mrisim.errors import MrisimInputError
 from mrisim.estimators.registry import label_of
+from mrisim.output import run_output_dir
 from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [
@@ -36,14 +37,14 @@ class SweepSpec(StrictModel):
 
     name: Label = Field("sweep")
     scenario: str = Field(description="base scenario YAML, relative to the sweep file")
-    output: str | None = Field(None, description="CSV table; default results/NAME/sweep.csv")
+    output: str | None = Field(None, description="CSV table; default mrisim-runs/NAME/sweep.csv")
     grid: dict[str, GridValues] = Field(min_length=1, description="dotted key -> values")
     base_dir: Path | None = Field(None, exclude=True)
 
     def output_path(self) -> Path:
         """Where the table goes."""
         if self.output is None:
-            return Path("results") / self.name / "sweep.csv"
+            return run_output_dir(self.name) / "sweep.csv"
         return (self.base_dir or Path.cwd()) / self.output
 
 
