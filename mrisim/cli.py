@@ -58,7 +58,8 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("scenario", type=Path)
     val.add_argument("--out", type=Path, help="output folder to check (default mrisim-runs/NAME)")
     command("list", "list the estimators, tracker presets and phantoms")
-    command("warmup", "compile the numba kernels into their cache (once per install)")
+    warm = command("warmup", "compile the numba kernels into their cache (once per install)")
+    warm.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     experiments = {
         "sweep": ("run a grid of scenario overrides into one table", "sweep YAML file"),
         "study": ("run a tracking-only parameter study (the paper's Fig. 1)", "study YAML file"),
@@ -185,12 +186,16 @@ def _list_presets() -> None:
 
 
 def _cmd_warmup(args: argparse.Namespace) -> int:
-    from mrisim.estimators.hankel.warmup import compile_kernels
+    from mrisim.estimators.hankel.warmup import warm_up
 
-    seconds = compile_kernels()
+    report = warm_up(progress=not args.no_progress)
     print(
-        f"numba kernels of the Hankel solvers compiled or loaded from the cache in {seconds:.1f} s"
+        f"numba kernels of the Hankel solvers: {len(report.compiled)} compiled, "
+        f"{len(report.loaded)} loaded from the cache, of {report.n_kernels}, "
+        f"in {report.seconds:.1f} s"
     )
+    if report.compiled:
+        print("compiled: " + ", ".join(report.compiled))
     return 0
 
 
