@@ -118,7 +118,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
     for failure in run.failures.values():
         print(f"mrisim: {failure.message}", file=sys.stderr)
-    print(f"wrote {out}/results.h5, metrics.json, comparison.png, poses.png")
+    print(f"wrote {out}/results.h5, metrics.json, comparison.png (and .pdf), poses.png")
     if args.ismrmrd or scenario.output.ismrmrd:
         print(f"wrote {out}/ismrmrd/ (gold.h5 and one file per estimator)")
     if args.nifti or scenario.output.nifti:

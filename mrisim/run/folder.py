@@ -309,7 +309,8 @@ def _slice_residuals(run: RunResult) -> dict[str, str]:
 def write_run(
     run: RunResult, out_dir: str | Path, *, ismrmrd: bool = False, nifti: bool = False
 ) -> None:
-    """Write ``results.h5``, ``metrics.json``, ``comparison.png`` and ``poses.png``.
+    """Write ``results.h5``, ``metrics.json``, ``comparison.png`` (and its vector twin
+    ``comparison.pdf``) and ``poses.png``.
 
     With ``ismrmrd`` (or the scenario's ``output.ismrmrd``) also
     ``ismrmrd/NAME.h5`` and ``ismrmrd/gold.h5``; with ``nifti`` (or
@@ -325,12 +326,12 @@ def write_run(
     """
     inputs = run.inputs
     sliced = isinstance(inputs.physics, SlicePhysics)
-    panels = {k: (v.image, v.nrmse) for k, v in run.estimators.items() if k != "oracle"}
+    panels = {k: (v.image, v.nrmse, v.ssim) for k, v in run.estimators.items() if k != "oracle"}
     regions = inputs.phantom.regions
     names = {"slice_thickness_insert": "thickness ramps", "slice_position_bars": "position bars"}
     extra = {v: regions[k] for k, v in names.items() if sliced and k in regions}
     hybrid = {
-        k: (v.hybrid.image, v.hybrid.nrmse)
+        k: (v.hybrid.image, v.hybrid.nrmse, v.hybrid.ssim)
         for k, v in run.estimators.items()
         if k != "oracle" and v.hybrid is not None
     }
@@ -354,7 +355,9 @@ def write_run(
             extra_insets=extra,
             notes=_slice_residuals(run) if sliced else None,
             hybrid_panels=hybrid or None,
-            hybrid_reference=None if floor is None else ("noise floor", floor.image, floor.nrmse),
+            hybrid_reference=(
+                None if floor is None else ("noise floor", floor.image, floor.nrmse, floor.ssim)
+            ),
         )
         estimates = {
             k: (v.acquisition.rotation_hat, v.acquisition.translation_hat_mm)

@@ -31,6 +31,7 @@ def test_run_writes_results(small_run):
         "results.h5",
         "metrics.json",
         "comparison.png",
+        "comparison.pdf",
         "poses.png",
     }
     metrics = json.loads((out / "metrics.json").read_text())
