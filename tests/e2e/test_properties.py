@@ -209,9 +209,11 @@ def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, method, how, a
         assert status == 0, err
         return
     assert status == 1, err
-    assert len(err) == 1 and "estimator 'Misbehaving' failed" in err[0]
+    # labelled by the class's name attribute; the message names the call that failed
+    assert len(err) == 1 and "estimator 'misbehaving' failed" in err[0]
+    assert f" in {method}: " in err[0], err[0]
     metrics = yaml.safe_load((out / "metrics.json").read_text())["estimators"]
-    assert set(metrics["Misbehaving"]) == {"error"}
+    assert set(metrics["misbehaving"]) == {"error"}
     assert metrics["oracle"]["nrmse"] == 0.0 and math.isfinite(metrics["static"]["nrmse"])
 
 
