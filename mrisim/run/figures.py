@@ -142,6 +142,7 @@ def comparison_figure(
     written = [png]
     if vector_format is not None:
         vector = png.with_suffix(f".{vector_format}")
+        fig.set_layout_engine("none")  # the PNG's layout, not computed again
         fig.savefig(vector, dpi=110)
         written.append(vector)
     return written

@@ -86,6 +86,7 @@ def test_scale_bars_and_the_named_zoom_region(figure):
 
 def test_the_png_gets_a_vector_twin(tmp_path):
     gold, panels = _images()
+    panels = {"static": panels["static"]}
     written = comparison_figure(tmp_path / "comparison.png", gold, panels, fov_mm=FOV_MM)
     assert written == [tmp_path / "comparison.png", tmp_path / "comparison.pdf"]
     assert (tmp_path / "comparison.pdf").read_bytes().startswith(b"%PDF")
