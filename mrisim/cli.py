@@ -52,17 +52,18 @@ def _parser() -> argparse.ArgumentParser:
 
     run = command("run", "simulate a scenario and write its results")
     run.add_argument("scenario", type=Path, help="scenario YAML file")
-    run.add_argument("--out", type=Path, help="output folder (default results/NAME)")
+    run.add_argument("--out", type=Path, help="output folder (default mrisim-runs/NAME)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     run.add_argument("--ismrmrd", action="store_true", help="also write ISMRMRD raw data")
     run.add_argument("--nifti", action="store_true", help="also write NIfTI images")
     val = command("validate", "check a scenario file as run would, and exit")
     val.add_argument("scenario", type=Path)
-    val.add_argument("--out", type=Path, help="output folder to check (default results/NAME)")
+    val.add_argument("--out", type=Path, help="output folder to check (default mrisim-runs/NAME)")
     val.add_argument("--ismrmrd", action="store_true", help="check as run --ismrmrd would")
     val.add_argument("--nifti", action="store_true", help="check as run --nifti would")
     command("list", "list the estimators, tracker presets and phantoms")
-    command("warmup", "compile the numba kernels into their cache (once per install)")
+    warm = command("warmup", "compile the numba kernels into their cache (once per install)")
+    warm.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     experiments = {
         "sweep": ("run a grid of scenario overrides into one table", "sweep YAML file"),
         "study": ("run a tracking-only parameter study (the paper's Fig. 1)", "study YAML file"),
@@ -96,7 +97,7 @@ def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
     """The one set of options of ``sweep``, ``study``, ``robustness`` and ``latency``."""
     sub.add_argument("file", type=Path, help=file_help)
     sub.add_argument(
-        "--out", type=Path, help="output folder (default: the file's output, else results/NAME)"
+        "--out", type=Path, help="output folder (default: the file's output, else mrisim-runs/NAME)"
     )
     sub.add_argument("--scheduler", help="address of a running dask.distributed scheduler")
     sub.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
@@ -127,7 +128,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         )
     for failure in run.failures.values():
         print(f"mrisim: {failure.message}", file=sys.stderr)
-    print(f"wrote {out}/results.h5, metrics.json, comparison.png, poses.png")
+    print(f"wrote {out}/results.h5, metrics.json, comparison.png (and .pdf), poses.png")
     if export_failure is not None:
         print(f"mrisim: {export_failure}", file=sys.stderr)
         return EXIT_FAILED
@@ -178,20 +179,36 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 def _list_presets() -> None:
     from mrisim.tracker.presets import list_presets, load_preset
+    from mrisim.tracker.spec import TrackerSpec, lever_arm_mm
 
+    default = TrackerSpec()
+    points, vectors = default.geometry()
+    print(
+        f"tracker default: {points.shape[1]} points, sigma_mm {default.sigma_mm:g}; "
+        f"{vectors.shape[1]} unit vectors, sigma_vectors {default.resolved_sigma_vectors():.3g} "
+        f"(sigma_mm / the lever arm, {lever_arm_mm(points):.1f} mm)"
+    )
     print("tracker presets (tracker: {preset: NAME}):")
     for name in list_presets():
         preset = load_preset(name)
-        print(f"  {name:<18} {preset.kind}: {preset.description}")
+        spec = TrackerSpec(preset=name)
+        noise = f"sigma_mm {spec.sigma_mm:g}"
+        if spec.geometry()[1].size:
+            noise += f", sigma_vectors {spec.resolved_sigma_vectors():.3g}"
+        print(f"  {name:<18} {preset.kind}: {preset.description} [{noise}]")
 
 
 def _cmd_warmup(args: argparse.Namespace) -> int:
-    from mrisim.estimators.hankel.warmup import compile_kernels
+    from mrisim.estimators.hankel.warmup import warm_up
 
-    seconds = compile_kernels()
+    report = warm_up(progress=not args.no_progress)
     print(
-        f"numba kernels of the Hankel solvers compiled or loaded from the cache in {seconds:.1f} s"
+        f"numba kernels of the Hankel solvers: {len(report.compiled)} compiled, "
+        f"{len(report.loaded)} loaded from the cache, of {report.n_kernels}, "
+        f"in {report.seconds:.1f} s"
     )
+    if report.compiled:
+        print("compiled: " + ", ".join(report.compiled))
     return 0
 
 
