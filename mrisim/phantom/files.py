@@ -15,10 +15,19 @@ from pathlib import Path
 
 from mrisim.config import load_yaml
 from mrisim.errors import MrisimInputError
+from mrisim.phantom.ellipsoids import EllipsoidPhantom, parse_ellipsoid_phantom
+from mrisim.phantom.mni152 import parse_mni152_file
 from mrisim.phantom.phantom2d import Phantom, parse_phantom2d
 from mrisim.phantom.phantom3d import Phantom3D, parse_phantom3d
+from mrisim.phantom.voxels import VoxelPhantom
 
-__all__ = ["load_phantom", "list_phantoms", "phantoms_dir", "phantom_path"]
+__all__ = ["load_phantom", "list_phantoms", "phantoms_dir", "phantom_path", "AnyPhantom"]
+
+#: What :func:`load_phantom` returns: a 2D phantom or one of the 3D kinds.
+AnyPhantom = Phantom | Phantom3D | EllipsoidPhantom | VoxelPhantom
+
+#: The 3D phantom kinds other than prisms, by their file's ``kind`` key.
+_KIND_PARSERS = {"ellipsoids": parse_ellipsoid_phantom, "mni152": parse_mni152_file}
 
 
 def phantoms_dir() -> Path | None:
@@ -70,7 +79,7 @@ def phantom_path(name_or_path: str | Path) -> Path:
     return path
 
 
-def load_phantom(name_or_path: str | Path) -> Phantom | Phantom3D:
+def load_phantom(name_or_path: str | Path) -> AnyPhantom:
     """Load and validate a phantom file, 2D or (with ``dimensions: 3``) 3D.
 
     Parameters
@@ -81,9 +90,12 @@ def load_phantom(name_or_path: str | Path) -> Phantom | Phantom3D:
 
     Returns
     -------
-    Phantom or Phantom3D
-        A :class:`~mrisim.phantom.phantom2d.Phantom` for a 2D file, a
-        :class:`~mrisim.phantom.phantom3d.Phantom3D` for a file with ``dimensions: 3``.
+    Phantom, Phantom3D, EllipsoidPhantom or VoxelPhantom
+        A :class:`~mrisim.phantom.phantom2d.Phantom` for a 2D file; for a file
+        with ``dimensions: 3``, an :class:`~mrisim.phantom.ellipsoids.EllipsoidPhantom`
+        with ``kind: ellipsoids``, a :class:`~mrisim.phantom.voxels.VoxelPhantom`
+        with ``kind: mni152`` (the MNI152 brain), a
+        :class:`~mrisim.phantom.phantom3d.Phantom3D` (prisms) without ``kind``.
 
     Raises
     ------
@@ -100,7 +112,16 @@ def load_phantom(name_or_path: str | Path) -> Phantom | Phantom3D:
     if "dimensions" in raw:
         dims = raw["dimensions"]
         if dims == 3 and not isinstance(dims, bool):
-            return parse_phantom3d(raw, path)
+            kind = raw.get("kind")
+            if kind is None:
+                return parse_phantom3d(raw, path)
+            if kind not in _KIND_PARSERS:
+                allowed = ", ".join(_KIND_PARSERS)
+                raise MrisimInputError(
+                    f"{path}: kind: unknown 3D phantom kind {kind!r}; allowed: {allowed} "
+                    "(or no kind: prisms)"
+                )
+            return _KIND_PARSERS[kind](raw, path)
         if dims != 2 or isinstance(dims, bool):
             raise MrisimInputError(f"{path}: dimensions: must be 2 or 3 (got {dims!r})")
         raw = {k: v for k, v in raw.items() if k != "dimensions"}

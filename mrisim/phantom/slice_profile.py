@@ -30,6 +30,7 @@ height ``z`` by ``p(z - z0)``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -37,8 +38,9 @@ from typing import Literal
 import numpy as np
 from numpy.polynomial.legendre import leggauss
 from numpy.typing import ArrayLike, NDArray
+from scipy.special import roots_legendre
 
-__all__ = ["ProfileKind", "SliceProfile", "PROFILE_KINDS"]
+__all__ = ["ProfileKind", "SliceProfile", "PROFILE_KINDS", "gauss_legendre"]
 
 ProfileKind = Literal["rectangular", "gaussian", "windowed_sinc"]
 PROFILE_KINDS: tuple[str, ...] = ("rectangular", "gaussian", "windowed_sinc")
@@ -48,6 +50,24 @@ _FOUR_LN2 = 4.0 * math.log(2.0)
 _GAUSSIAN_SUPPORT_FWHM = 3.0
 #: The Gaussian's transform is below this fraction of P(0) outside ``nu_max``.
 _GAUSSIAN_TAIL = 1e-16
+
+
+#: Above this many nodes, scipy's O(n^2) root finder instead of numpy's O(n^3) eigensolver.
+_LARGE_RULE = 400
+
+
+@functools.lru_cache(maxsize=512)
+def gauss_legendre(n: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Gauss-Legendre nodes and weights on [-1, 1], cached.
+
+    numpy's ``leggauss`` up to 400 nodes (an eigenproblem, cubic in ``n``),
+    scipy's ``roots_legendre`` beyond.
+    """
+    x, w = leggauss(n) if n <= _LARGE_RULE else roots_legendre(n)
+    x, w = np.array(x, dtype=np.float64), np.array(w, dtype=np.float64)
+    x.setflags(write=False)
+    w.setflags(write=False)
+    return x, w
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -133,7 +153,7 @@ class SliceProfile:
             return (np.abs(w) <= t / 2.0).astype(np.float64)
         if self.kind == "gaussian":
             return np.exp(-_FOUR_LN2 * (w / t) ** 2)
-        x, wts = leggauss(400)
+        x, wts = gauss_legendre(400)
         f_max = self.nu_max
         f = f_max * x
         vals = self.transform(f)
