@@ -40,6 +40,7 @@ __all__ = [
     "CoilsConfig",
     "ReacquireConfig",
     "RetrospectiveConfig",
+    "MetricsConfig",
     "load_scenario",
     "parse_scenario",
 ]
@@ -98,7 +99,15 @@ class AcquisitionConfig(StrictModel):
     """Radial sampling and timing; receive coils and thermal noise."""
 
     n_spokes: Int = Field(402, ge=1, le=1_000_000, description="number of spokes")
-    tr_ms: PositiveFloat = Field(5.0, le=1e5, description="time between spokes (ms)")
+    tr_ms: PositiveFloat = Field(
+        5.0, le=1e5, description="time between spokes (ms): the spoiled gradient echo's TR"
+    )
+    flip_angle_deg: PositiveFloat = Field(
+        15.0, le=180.0, description="flip angle (deg): sets the contrast of tissue phantoms"
+    )
+    te_ms: NonNegativeFloat = Field(
+        2.0, le=1e4, description="echo time (ms): sets the contrast of tissue phantoms"
+    )
     ordering: Literal["sequential", "golden", "tiny_golden"] = "golden"
     tiny_golden_n: Int = Field(
         5, ge=2, le=1000, description="N of the tiny golden angle 180/(phi+N-1) deg"
@@ -203,6 +212,31 @@ class OutputConfig(StrictModel):
     nifti: bool = Field(False, description="NIfTI images: DIR/nifti/NAME.nii.gz, gold.nii.gz")
 
 
+class MetricsConfig(StrictModel):
+    """Where the images are scored."""
+
+    mask: str | None = Field(
+        None,
+        description="object (the gold standard's support), none (the whole FOV), or a .npy "
+        "file of an N x N boolean mask; default the phantom's (object for anatomical "
+        "phantoms, none for the ACR ones)",
+    )
+
+    @field_validator("mask")
+    @classmethod
+    def _known(cls, mask: str | None) -> str | None:
+        if mask is not None and mask not in ("object", "none") and not mask.endswith(".npy"):
+            raise ValueError("must be object, none or a path to a .npy file")
+        return mask
+
+    def mask_file(self, base_dir: Path | None = None) -> Path | None:
+        """The mask file (relative to ``base_dir``), or None for object and none."""
+        if self.mask is None or self.mask in ("object", "none"):
+            return None
+        path = Path(self.mask).expanduser()
+        return path if path.is_absolute() or base_dir is None else base_dir / path
+
+
 class Scenario(StrictModel):
     """A complete simulation: phantom, sampling, motion, tracker and estimators."""
 
@@ -219,6 +253,7 @@ class Scenario(StrictModel):
     estimators: list[EstimatorSpec] = Field(min_length=1)
     output: OutputConfig = OutputConfig()
     retrospective: RetrospectiveConfig = RetrospectiveConfig()
+    metrics: MetricsConfig = MetricsConfig()
     base_dir: Path | None = Field(None, exclude=True, description="folder of the scenario file")
     source: str | None = Field(None, exclude=True, description="scenario file, for messages")
 
@@ -251,6 +286,9 @@ class Scenario(StrictModel):
     def input_files(self) -> dict[str, Path]:
         """Every file the run reads, by the field naming it (``phantom``, ``motion[2].file``)."""
         files = {"phantom": self.phantom_file()}
+        mask = self.metrics.mask_file(self.base_dir)
+        if mask is not None:
+            files["metrics.mask"] = mask
         for i, component in enumerate(self.motion):
             if isinstance(component, ReplayMotion):
                 files[f"motion[{i}].file"] = component.resolve_path(self.base_dir)

@@ -31,8 +31,10 @@ inside or outside the slab, and for any voxel whenever ``k`` is normal to
 axial slab, at the in-plane ``k`` of every spoke). A voxel that a slab face
 cuts obliquely keeps its overlap fraction but not the shape of its cut part:
 the tests measure the difference against brute-force integration of
-``density * p`` (a fraction of a percent of the signal at the edge of
-k-space for a 1 mm voxel, smaller at low ``k``).
+``density * p`` (up to about 1% of the largest sample at ``|k| = 0.5 / mm`` on
+a block where most voxels are cut; the smooth Gaussian profile differs far
+less). ``subdivide = m`` splits the cut voxels into ``m^3`` sub-cubes, each
+weighted by its own overlap, and the difference falls about as ``1 / m^2``.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import finufft
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from mrisim.geometry.grid import pixel_grid_mm
 from mrisim.phantom.slice_profile import SliceProfile, gauss_legendre
 from mrisim.phantom.tissue import T1_WEIGHTED, Sequence, Tissue, spgr_signal
 from mrisim.phantom.volume import named_slice_mm
@@ -81,6 +84,10 @@ class VoxelPhantom:
         As for :class:`~mrisim.phantom.phantom3d.Phantom3D`.
     nufft_eps : float
         finufft's relative tolerance.
+    subdivide : int
+        ``m``: a voxel that a slab face cuts is split into ``m^3`` sub-cubes,
+        each weighted by its own overlap (1: none; the error of the overlap
+        model falls about as ``1 / m^2``, at ``m^3`` times the cut voxels' cost).
     """
 
     name: str
@@ -92,7 +99,8 @@ class VoxelPhantom:
     regions: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
     slices: dict[str, float] = field(default_factory=dict)
     description: str = ""
-    nufft_eps: float = 1e-9
+    nufft_eps: float = 1e-7
+    subdivide: int = 1
 
     #: Marks a 3D phantom.
     dimensions = 3
@@ -234,13 +242,47 @@ class VoxelPhantom:
         n = np.asarray(normal, dtype=np.float64)
         centres, vals = self._sparse
         h = centres @ n - z0_mm
-        reach = _reach_mm(profile) + 0.5 * self.voxel_mm * float(np.sum(np.abs(n)))
+        d = self.voxel_mm
+        reach = _reach_mm(profile) + 0.5 * d * float(np.sum(np.abs(n)))
         sel = np.nonzero(np.abs(h) < reach)[0]
-        w = slab_weights(h[sel], n, self.voxel_mm, profile, quadrature_scale=quadrature_scale)
-        keep = w != 0
-        coeffs = vals[sel][keep] * w[keep]
-        total = self._nudft(centres[sel][keep], coeffs, k, frame=_frame_with_z(n))
-        return self.box_transform(k) * total
+        w = slab_weights(h[sel], n, d, profile, quadrature_scale=quadrature_scale)
+        frame = _frame_with_z(n)
+        m = self.subdivide
+        whole = (w != 0) if m == 1 else (w == 1.0)
+        total = self.box_transform(k) * self._nudft(
+            centres[sel][whole], vals[sel][whole] * w[whole], k, frame=frame
+        )
+        if m > 1:
+            cut = sel[(w != 0) & (w != 1.0)]
+            grid = np.stack(np.meshgrid(*(np.arange(m),) * 3, indexing="ij")).reshape(3, -1).T
+            offsets = d * ((grid + 0.5) / m - 0.5)
+            sub = (centres[cut][:, None, :] + offsets[None, :, :]).reshape(-1, 3)
+            sub_vals = np.repeat(vals[cut], offsets.shape[0])
+            w_sub = slab_weights(
+                sub @ n - z0_mm, n, d / m, profile, quadrature_scale=quadrature_scale
+            )
+            keep = w_sub != 0
+            box = (d / m) ** 3 * np.prod(np.sinc(d / m * k), axis=0)
+            total += box * self._nudft(sub[keep], sub_vals[keep] * w_sub[keep], k, frame=frame)
+        return total
+
+    def slice_regions(
+        self, n: int, fov_mm: float, z0_mm: float, thickness_mm: float
+    ) -> dict[str, NDArray[np.bool_]]:
+        """Each class's pixels in the motion-free axial slab: mean fraction over it above 1/2.
+
+        On the image grid (:mod:`mrisim.geometry.grid`), averaging the classes'
+        fractions over planes about 0.5 mm apart through the slab ``|z - z0| <=
+        thickness / 2``.
+        """
+        xx, yy = pixel_grid_mm(n, fov_mm)
+        count = max(2, int(round(2 * thickness_mm)) + 1)
+        planes = z0_mm + thickness_mm * np.linspace(-0.5, 0.5, count)
+        means = {c: np.zeros(xx.shape) for c in self.fractions}
+        for z in planes:
+            for c, f in self.region_fractions(xx, yy, np.full(xx.shape, z)).items():
+                means[c] += f / len(planes)
+        return {c: m > 0.5 for c, m in means.items()}
 
 
 def _reach_mm(profile: SliceProfile) -> float:

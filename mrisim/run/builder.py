@@ -25,13 +25,13 @@ from mrisim.errors import MrisimInputError
 from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
 from mrisim.motion.model import Motion, build_motion, check_reach
-from mrisim.phantom.files import load_phantom
-from mrisim.phantom.phantom2d import Phantom
-from mrisim.phantom.phantom3d import Phantom3D
+from mrisim.phantom.files import AnyPhantom, load_phantom
 from mrisim.phantom.slice_profile import SliceProfile
+from mrisim.phantom.tissue import Sequence
 from mrisim.recon.coil_combination import CoilCombiner
 from mrisim.recon.nufft import Reconstructor
 from mrisim.run.hybrid import HybridOptions, ReacquireOptions
+from mrisim.run.metrics import ScoreMask
 from mrisim.run.resources import RunSize, check_resources, run_size
 from mrisim.run.simulation import EstimatorEntry, RunInfo, RunInputs, RunResult, simulate
 from mrisim.scanner.coils import CoilArray, birdcage_array
@@ -60,6 +60,7 @@ __all__ = [
     "parse_scenario",
     "prepare",
     "run_scenario",
+    "score_mask",
 ]
 
 
@@ -87,9 +88,8 @@ def prepare(scenario: Scenario) -> RunInputs:
         motion, scenario.tracker.to_config(acq.tr_ms), scenario.duration_s, rng
     )
     receive = _receive_chain(acq, rng)
-    scanner = Scanner.radial(
-        trajectory, build_physics(scenario, phantom), tr_ms=acq.tr_ms, receive=receive
-    )
+    physics = build_physics(scenario, phantom)
+    scanner = Scanner.radial(trajectory, physics, tr_ms=acq.tr_ms, receive=receive)
     rot, d = motion.rotations_translations(scanner.spoke_times_s)
     recon = Reconstructor(
         scanner.kx,
@@ -120,7 +120,47 @@ def prepare(scenario: Scenario) -> RunInputs:
         estimators=_estimator_entries(scenario, motion),
         hybrid=hybrid_options(scenario.retrospective),
         extra_samples=_reacquisition_samples(scenario, motion, rng),
+        score_mask=score_mask(scenario, phantom),
     )
+
+
+def score_mask(scenario: Scenario, phantom: AnyPhantom) -> ScoreMask:
+    """Where the run scores its images (``metrics.mask``; default the phantom's ``score_mask``).
+
+    A phantom with tissue classes (``mni152``) adds each class's pixels of
+    the motion-free slab as a region scored apart.
+
+    Raises
+    ------
+    MrisimInputError
+        A mask file that is missing, not a .npy array, or not N x N.
+    """
+    rule = scenario.metrics.mask or getattr(phantom, "score_mask", "none")
+    regions = {}
+    if hasattr(phantom, "slice_regions"):
+        acq = scenario.acquisition
+        regions = phantom.slice_regions(
+            scenario.image.n,
+            scenario.image.fov_mm,
+            phantom.slice_position_mm(acq.slice_position),
+            acq.slice_thickness_mm,
+        )
+    path = scenario.metrics.mask_file(scenario.base_dir)
+    if path is None:
+        return ScoreMask(rule=rule, regions=regions)
+    where = f"{scenario.source or '<scenario>'}: metrics.mask"
+    try:
+        mask = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise MrisimInputError(f"{where}: cannot read {path} as a .npy array ({exc})") from None
+    n = scenario.image.n
+    if mask.shape != (n, n):
+        raise MrisimInputError(
+            f"{where}: {path} has shape {mask.shape}; allowed: the image's ({n}, {n})"
+        )
+    if not mask.astype(bool).any():
+        raise MrisimInputError(f"{where}: {path} masks out every pixel")
+    return ScoreMask(rule="file", file_mask=mask.astype(bool), regions=regions)
 
 
 def _run_info(scenario: Scenario) -> RunInfo:
@@ -197,7 +237,7 @@ def _estimator_entries(scenario: Scenario, truth: Motion) -> tuple[EstimatorEntr
     )
 
 
-def build_physics(scenario: Scenario, phantom: Phantom | Phantom3D) -> SpokePhysics:
+def build_physics(scenario: Scenario, phantom: AnyPhantom) -> SpokePhysics:
     """The scenario's signal model (``acquisition.physics``) for its phantom.
 
     ``slice`` (the default for a 3D phantom) is :class:`~mrisim.scanner.slice_physics.SlicePhysics`
@@ -214,7 +254,7 @@ def build_physics(scenario: Scenario, phantom: Phantom | Phantom3D) -> SpokePhys
     """
     source = scenario.source or "<scenario>"
     acq = scenario.acquisition
-    is_3d = isinstance(phantom, Phantom3D)
+    is_3d = getattr(phantom, "dimensions", 2) == 3
     kind = acq.physics or ("slice" if is_3d else "planar")
     if not is_3d:
         if kind == "slice":
@@ -261,12 +301,20 @@ def _reacquisition_samples(
     return [s for s in samples if s.t_s > scenario.duration_s + 1e-9]
 
 
-def _load_phantom(scenario: Scenario) -> Phantom | Phantom3D:
-    """The scenario's phantom; errors name the scenario file and its ``phantom`` key."""
+def _load_phantom(scenario: Scenario) -> AnyPhantom:
+    """The scenario's phantom, with the contrast of its sequence where it has tissues.
+
+    Errors name the scenario file and its ``phantom`` key.
+    """
     try:
-        return load_phantom(scenario.phantom_file())
+        phantom = load_phantom(scenario.phantom_file())
     except MrisimInputError as exc:
         raise MrisimInputError(f"{scenario.source or '<scenario>'}: phantom: {exc}") from None
+    if hasattr(phantom, "with_sequence"):
+        acq = scenario.acquisition
+        sequence = Sequence(tr_ms=acq.tr_ms, flip_angle_deg=acq.flip_angle_deg, te_ms=acq.te_ms)
+        phantom = phantom.with_sequence(sequence)
+    return phantom
 
 
 def build_estimators(scenario: Scenario, truth: Motion) -> dict[str, Estimator]:
@@ -309,7 +357,9 @@ def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> Non
     problem = check_resources(_run_size(scenario), where=source, output_dir=output_dir)
     if problem is not None:
         raise MrisimInputError(problem)
-    build_physics(scenario, _load_phantom(scenario))
+    phantom = _load_phantom(scenario)
+    build_physics(scenario, phantom)
+    score_mask(scenario, phantom)
     motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
     check_reach(motion, scenario.duration_s, where=f"{scenario.source or '<scenario>'}: motion")
     for i, spec in enumerate(scenario.estimators):

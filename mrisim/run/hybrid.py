@@ -40,7 +40,7 @@ from mrisim.recon.spoke_correction import (
     moved_density,
     residual_motion,
 )
-from mrisim.run.metrics import HybridMetrics, nrmse, pose_errors, ssim, summary
+from mrisim.run.metrics import HybridMetrics, ImageScorer, pose_errors, summary
 from mrisim.scanner.noise import ThermalNoise
 from mrisim.scanner.prospective import AcquisitionResult, ProspectiveScan
 from mrisim.scanner.scanner import Scanner
@@ -247,6 +247,7 @@ def hybrid_pass(
     gold_image: NDArray,
     noise: ThermalNoise | None,
     noise_index: int,
+    scorer: ImageScorer | None = None,
 ) -> HybridResult:
     """The retrospective pass for one estimator (module docstring).
 
@@ -280,7 +281,10 @@ def hybrid_pass(
         Thermal noise of the reacquired spokes (their own stream).
     noise_index : int
         The estimator's noise realisation.
+    scorer : ImageScorer, optional
+        Where the image is scored; default the whole FOV.
     """
+    scorer = scorer or ImageScorer()
     start = time.perf_counter()
     label = acquisition.label
     if scanner.tr_s is None:
@@ -333,8 +337,8 @@ def hybrid_pass(
     rot_err, trans_err = pose_errors(rot, trans, true_r, true_d)
     return HybridResult(
         image=image,
-        nrmse=nrmse(image, gold_image),
-        ssim=ssim(image, gold_image),
+        nrmse=scorer.nrmse(image, gold_image),
+        ssim=scorer.ssim(image, gold_image),
         rotations=rot,
         translations_mm=trans,
         applied_rotations=applied_r,

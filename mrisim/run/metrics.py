@@ -5,11 +5,12 @@ one record of an estimator's scores (:class:`EstimatorMetrics`) that
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 
 from mrisim.geometry.so3 import relative_angles_deg
 
@@ -25,7 +26,15 @@ __all__ = [
     "HYBRID_COLUMNS",
     "metrics_table",
     "PAPER_NRMSE",
+    "object_support",
+    "ScoreMask",
+    "ImageScorer",
+    "OBJECT_THRESHOLD",
 ]
+
+#: The object's support: gold-standard magnitude above this fraction of its maximum,
+#: holes filled (:func:`object_support`).
+OBJECT_THRESHOLD = 0.1
 
 #: NRMSE reported by Erem et al. for their simulated Experiment 2: the reference the
 #: reports (results/README.md, the robustness study's ranking) compare with.
@@ -55,14 +64,92 @@ def nrmse(image: ArrayLike, gold: ArrayLike, *, mask: ArrayLike | None = None) -
     return float(np.linalg.norm(x - g) / denom)
 
 
-def ssim(image: ArrayLike, gold: ArrayLike) -> float:
-    """SSIM of the magnitude images (scikit-image), data range from the gold standard."""
+def ssim(image: ArrayLike, gold: ArrayLike, *, mask: ArrayLike | None = None) -> float:
+    """SSIM of the magnitude images (scikit-image), data range from the gold standard.
+
+    With ``mask``, the mean of scikit-image's SSIM map over the masked pixels
+    (the map is computed on the whole image, so each pixel's window sees its
+    neighbours); without, scikit-image's mean over the image.
+    """
     from skimage.metrics import structural_similarity  # imported when scoring, not to validate
 
     x = np.abs(np.asarray(image))
     g = np.abs(np.asarray(gold))
     data_range = float(g.max() - g.min()) or 1.0
-    return float(structural_similarity(x, g, data_range=data_range))
+    if mask is None:
+        return float(structural_similarity(x, g, data_range=data_range))
+    _, smap = structural_similarity(x, g, data_range=data_range, full=True)
+    m = np.asarray(mask, dtype=bool)
+    if not m.any():
+        raise ValueError("the score mask is empty: SSIM is undefined")
+    return float(smap[m].mean())
+
+
+def object_support(gold: ArrayLike, *, threshold: float = OBJECT_THRESHOLD) -> NDArray[np.bool_]:
+    """Pixels of the object: ``|gold| > threshold * max |gold|``, with enclosed holes filled."""
+    g = np.abs(np.asarray(gold))
+    return ndimage.binary_fill_holes(g > threshold * g.max())
+
+
+@dataclass(frozen=True)
+class ImageScorer:
+    """NRMSE and SSIM inside a mask (None: the whole FOV), and per named region.
+
+    Attributes
+    ----------
+    mask : ndarray of bool or None
+    regions : dict of str to ndarray of bool
+        Region masks (intersected with ``mask`` when scoring).
+    """
+
+    mask: NDArray[np.bool_] | None = None
+    regions: Mapping[str, NDArray[np.bool_]] = field(default_factory=dict)
+
+    def nrmse(self, image: ArrayLike, gold: ArrayLike) -> float:
+        """:func:`nrmse` inside the mask."""
+        return nrmse(image, gold, mask=self.mask)
+
+    def ssim(self, image: ArrayLike, gold: ArrayLike) -> float:
+        """:func:`ssim` inside the mask."""
+        return ssim(image, gold, mask=self.mask)
+
+    def by_region(self, image: ArrayLike, gold: ArrayLike) -> dict[str, dict[str, float]]:
+        """``{region: {"nrmse": ..., "ssim": ...}}`` inside each region (and the mask)."""
+        out = {}
+        for name, region in self.regions.items():
+            m = region if self.mask is None else region & self.mask
+            if m.any():
+                out[name] = {"nrmse": nrmse(image, gold, mask=m), "ssim": ssim(image, gold, mask=m)}
+        return out
+
+
+@dataclass(frozen=True)
+class ScoreMask:
+    """Where a run scores its images (``metrics.mask`` of a scenario).
+
+    Attributes
+    ----------
+    rule : {"none", "object", "file"}
+        The whole FOV; the gold standard's :func:`object_support`; or ``file_mask``.
+    file_mask : ndarray of bool, optional
+        The mask read from a file (``rule == "file"``).
+    regions : dict of str to ndarray of bool
+        Named region masks scored separately (the tissue classes of ``mni152``).
+    """
+
+    rule: str = "none"
+    file_mask: NDArray[np.bool_] | None = None
+    regions: Mapping[str, NDArray[np.bool_]] = field(default_factory=dict)
+
+    def scorer(self, gold: ArrayLike) -> ImageScorer:
+        """The :class:`ImageScorer` of this rule for the run's gold standard."""
+        if self.rule == "object":
+            mask = object_support(gold)
+        elif self.rule == "file":
+            mask = self.file_mask
+        else:
+            mask = None
+        return ImageScorer(mask=mask, regions=dict(self.regions))
 
 
 def pose_errors(
@@ -212,6 +299,9 @@ class EstimatorMetrics:
         Median and 95th percentile of the estimator's time per spoke (ms).
     hybrid : HybridMetrics or None
         The hybrid correction's scores, when the run had a retrospective pass.
+    regions : dict or None
+        ``{region: {"nrmse", "ssim"}}`` per named region (the tissue classes of
+        ``mni152``), when the phantom has regions.
     """
 
     nrmse: float
@@ -223,6 +313,7 @@ class EstimatorMetrics:
     step_median_ms: float
     step_p95_ms: float
     hybrid: HybridMetrics | None = None
+    regions: Mapping[str, Mapping[str, float]] | None = None
 
     @classmethod
     def from_run(
@@ -234,11 +325,13 @@ class EstimatorMetrics:
         trans_err_mm: ArrayLike,
         step_ms: ArrayLike,
         hybrid: HybridMetrics | None = None,
+        regions: Mapping[str, Mapping[str, float]] | None = None,
     ) -> EstimatorMetrics:
         """The record of per-spoke errors and step times."""
         rot, trans, step = summary(rot_err_deg), summary(trans_err_mm), step_time_summary(step_ms)
         return cls(
             hybrid=hybrid,
+            regions=regions or None,
             nrmse=float(nrmse),
             ssim=float(ssim),
             rot_err_mean_deg=rot["mean"],
@@ -262,6 +355,8 @@ class EstimatorMetrics:
         }
         if self.hybrid is not None:
             out["hybrid"] = self.hybrid.to_json()
+        if self.regions:
+            out["regions"] = {k: dict(v) for k, v in self.regions.items()}
         return out
 
     @classmethod
@@ -277,6 +372,7 @@ class EstimatorMetrics:
             step_median_ms=entry["step_ms"]["median"],
             step_p95_ms=entry["step_ms"]["p95"],
             hybrid=HybridMetrics.from_json(entry["hybrid"]) if "hybrid" in entry else None,
+            regions=entry.get("regions"),
         )
 
     def to_row(self) -> dict[str, float]:
@@ -291,7 +387,7 @@ class EstimatorMetrics:
 #: Columns of a flat metrics row, in order (:meth:`EstimatorMetrics.to_row`), without
 #: the optional hybrid record.
 METRIC_COLUMNS: tuple[str, ...] = tuple(
-    f.name for f in fields(EstimatorMetrics) if f.name != "hybrid"
+    f.name for f in fields(EstimatorMetrics) if f.name not in ("hybrid", "regions")
 )
 
 

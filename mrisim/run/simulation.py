@@ -26,7 +26,7 @@ from mrisim.phantom.phantom3d import Phantom3D
 from mrisim.recon.coil_combination import CoilCombiner
 from mrisim.recon.nufft import Reconstructor
 from mrisim.run.hybrid import HybridOptions, HybridResult, hybrid_pass
-from mrisim.run.metrics import EstimatorMetrics, nrmse, pose_errors, ssim
+from mrisim.run.metrics import EstimatorMetrics, ImageScorer, ScoreMask, pose_errors
 from mrisim.scanner.noise import ThermalNoise
 from mrisim.scanner.prospective import AcquisitionResult, EstimatorFailed, ProspectiveScan
 from mrisim.scanner.receive import ReceiveChain
@@ -58,6 +58,7 @@ class EstimatorResult:
     rot_err_deg: NDArray[np.float64]
     trans_err_mm: NDArray[np.float64]
     hybrid: HybridResult | None = None
+    regions: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def metrics(self) -> EstimatorMetrics:
@@ -69,6 +70,7 @@ class EstimatorResult:
             trans_err_mm=self.trans_err_mm,
             step_ms=self.acquisition.step_ms,
             hybrid=None if self.hybrid is None else self.hybrid.metrics(),
+            regions=self.regions,
         )
 
 
@@ -171,6 +173,9 @@ class RunInputs:
         The retrospective pass; None: none.
     extra_samples : list of TrackerSample
         The tracker samples after the last spoke (for reacquisition).
+    score_mask : ScoreMask
+        Where the images are scored (default the whole FOV) and the named
+        regions scored apart.
     """
 
     info: RunInfo
@@ -186,6 +191,7 @@ class RunInputs:
     estimators: tuple[EstimatorEntry, ...] = ()
     hybrid: HybridOptions | None = None
     extra_samples: list[TrackerSample] = field(default_factory=list)
+    score_mask: ScoreMask = field(default_factory=ScoreMask)
 
     @property
     def all_samples(self) -> list[TrackerSample]:
@@ -257,7 +263,8 @@ class RunResult:
 
     def metrics_json(self) -> dict:
         """The content of ``metrics.json``: a failed estimator's entry is ``{"error": ...}``;
-        ``noise`` and ``noise_floor`` with thermal noise."""
+        ``noise`` and ``noise_floor`` with thermal noise; ``score_mask`` when the
+        images are scored inside a mask."""
         info = self.inputs.info
         entries = {}
         for entry in self.inputs.estimators:
@@ -266,6 +273,8 @@ class RunResult:
             elif entry.label in self.failures:
                 entries[entry.label] = {"error": self.failures[entry.label].message}
         out = {"scenario": info.name, "seed": info.seed, "estimators": entries}
+        if self.inputs.score_mask.rule != "none":
+            out["score_mask"] = self.inputs.score_mask.rule
         if self.noise_floor is not None:
             out["noise"] = {
                 "sigma": self.noise_sigma,
@@ -297,7 +306,8 @@ def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
     """
     gold_kspace = inputs.scanner.motion_free()
     gold_image = inputs.combiner.reconstruct(inputs.reconstructor, gold_kspace)
-    sigma, noise, floor = _noise(inputs, gold_kspace, gold_image)
+    scorer = inputs.score_mask.scorer(gold_image)
+    sigma, noise, floor = _noise(inputs, gold_kspace, gold_image, scorer)
     results: dict[str, EstimatorResult] = {}
     failures: dict[str, EstimatorFailure] = {}
     for i, entry in enumerate(inputs.estimators):
@@ -309,7 +319,9 @@ def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
                 raise
             except Exception as exc:  # a plug-in's constructor: it costs only itself
                 raise EstimatorFailed(label, None, exc) from exc
-            results[label] = _score(inputs, gold_image, label, i, estimator, noise, progress)
+            results[label] = _score(
+                inputs, gold_image, scorer, label, i, estimator, noise, progress
+            )
         except EstimatorFailed as exc:
             failures[label] = EstimatorFailure(label, exc.message)
     return RunResult(
@@ -326,6 +338,7 @@ def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
 def _score(
     inputs: RunInputs,
     gold_image: NDArray[np.complex128],
+    scorer: ImageScorer,
     label: str,
     index: int,
     estimator: Estimator,
@@ -366,6 +379,7 @@ def _score(
                 gold_image=gold_image,
                 noise=noise,
                 noise_index=noise_index,
+                scorer=scorer,
             )
         except EstimatorFailed:
             raise
@@ -374,16 +388,20 @@ def _score(
     return EstimatorResult(
         acquisition=acq,
         image=image,
-        nrmse=nrmse(image, gold_image),
-        ssim=ssim(image, gold_image),
+        nrmse=scorer.nrmse(image, gold_image),
+        ssim=scorer.ssim(image, gold_image),
         rot_err_deg=rot_err,
         trans_err_mm=trans_err,
         hybrid=hybrid,
+        regions=scorer.by_region(image, gold_image),
     )
 
 
 def _noise(
-    inputs: RunInputs, gold_kspace: NDArray[np.complex128], gold_image: NDArray
+    inputs: RunInputs,
+    gold_kspace: NDArray[np.complex128],
+    gold_image: NDArray,
+    scorer: ImageScorer,
 ) -> tuple[float, ThermalNoise | None, NoiseFloor | None]:
     """The noise sigma, the run's noise and its floor (zeros and None without noise)."""
     chain, combiner, info = inputs.receive, inputs.combiner, inputs.info
@@ -399,5 +417,7 @@ def _noise(
     )
     noise = chain.thermal_noise(sigma)
     floor_image = combiner.reconstruct(inputs.reconstructor, chain.add_noise(gold_kspace, noise, 0))
-    floor = NoiseFloor(floor_image, nrmse(floor_image, gold_image), ssim(floor_image, gold_image))
+    floor = NoiseFloor(
+        floor_image, scorer.nrmse(floor_image, gold_image), scorer.ssim(floor_image, gold_image)
+    )
     return sigma, noise, floor
