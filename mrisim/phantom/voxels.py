@@ -128,12 +128,34 @@ class VoxelPhantom:
 
     @cached_property
     def _sparse(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Centres (m, 3) mm and values (m,) of the voxels that are not zero."""
+        """Centres (m, 3) mm and values (m,) of the voxels that are not zero, sorted by z."""
         idx = np.nonzero(self.values)
+        order = np.argsort(idx[2], kind="stable")
+        idx = tuple(i[order] for i in idx)
         centres = np.asarray(self.origin_mm, dtype=np.float64) + self.voxel_mm * np.stack(
             idx, axis=1
         ).astype(np.float64)
         return centres, self.values[idx]
+
+    @cached_property
+    def _bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Smallest and largest centre coordinates of the voxels that are not zero (mm)."""
+        centres, _ = self._sparse
+        return centres.min(axis=0), centres.max(axis=0)
+
+    def _near_plane(self, n: NDArray[np.float64], z0_mm: float, reach_mm: float) -> slice:
+        """The z-sorted voxels that can lie within ``reach_mm`` of the plane ``n.r = z0``."""
+        centres, _ = self._sparse
+        if abs(n[2]) < 1e-6 or centres.shape[0] == 0:
+            return slice(0, centres.shape[0])
+        lo, hi = self._bounds
+        corners = np.array(np.meshgrid(*zip(lo[:2], hi[:2], strict=True))).reshape(2, -1)
+        lateral = n[:2] @ corners  # n_x x + n_y y over the array's corners
+        z_a = (z0_mm - reach_mm - lateral) / n[2]
+        z_b = (z0_mm + reach_mm - lateral) / n[2]
+        z_min, z_max = min(z_a.min(), z_b.min()), max(z_a.max(), z_b.max())
+        z = centres[:, 2]
+        return slice(int(np.searchsorted(z, z_min)), int(np.searchsorted(z, z_max, side="right")))
 
     def with_sequence(self, sequence: Sequence) -> VoxelPhantom:
         """The same anatomy with the contrast of another sequence."""
@@ -159,7 +181,12 @@ class VoxelPhantom:
         k: NDArray[np.float64],
         frame: NDArray[np.float64] | None = None,
     ) -> NDArray[np.complex128]:
-        """``sum_j coeffs_j exp(-i 2 pi k.r_j)`` by finufft type 3 (in ``frame``'s coordinates)."""
+        """``sum_j coeffs_j exp(-i 2 pi k.r_j)`` by finufft type 3 (in ``frame``'s coordinates).
+
+        When every ``k`` has no component along the frame's z (a spoke in the
+        slab's plane), the sum is a 2D one over the sources' in-plane
+        coordinates: the 2D transform, exactly the same sum, is much cheaper.
+        """
         if centres.shape[0] == 0 or k.shape[1] == 0:
             return np.zeros(k.shape[1], dtype=np.complex128)
         if frame is not None:
@@ -167,6 +194,11 @@ class VoxelPhantom:
             k = frame @ k
         src = np.ascontiguousarray(centres.T)
         tgt = np.ascontiguousarray(_TWO_PI * k)
+        c = np.ascontiguousarray(coeffs, dtype=np.complex128)
+        if float(np.max(np.abs(tgt[2]))) * float(np.max(np.abs(src[2]))) < 1e-13:
+            return finufft.nufft2d3(
+                src[0], src[1], c, tgt[0], tgt[1], isign=-1, eps=self.nufft_eps, nthreads=1
+            )
         return finufft.nufft3d3(
             src[0], src[1], src[2], np.ascontiguousarray(coeffs, dtype=np.complex128),
             tgt[0], tgt[1], tgt[2], isign=-1, eps=self.nufft_eps, nthreads=1,
@@ -240,12 +272,14 @@ class VoxelPhantom:
         """
         k = np.asarray(k, dtype=np.float64).reshape(3, -1)
         n = np.asarray(normal, dtype=np.float64)
-        centres, vals = self._sparse
-        h = centres @ n - z0_mm
         d = self.voxel_mm
         reach = _reach_mm(profile) + 0.5 * d * float(np.sum(np.abs(n)))
-        sel = np.nonzero(np.abs(h) < reach)[0]
-        w = slab_weights(h[sel], n, d, profile, quadrature_scale=quadrature_scale)
+        window = self._near_plane(n, z0_mm, reach)
+        centres, vals = self._sparse
+        h = centres[window] @ n - z0_mm
+        sel = window.start + np.nonzero(np.abs(h) < reach)[0]
+        h = h[sel - window.start]
+        w = slab_weights(h, n, d, profile, quadrature_scale=quadrature_scale)
         frame = _frame_with_z(n)
         m = self.subdivide
         whole = (w != 0) if m == 1 else (w == 1.0)
@@ -315,7 +349,12 @@ def slab_weights(
     widths = widths[widths > _THIN * widths[0]]
     if profile.kind == "rectangular":
         half = profile.thickness_mm / 2
-        return _uniform_sum_cdf(half - h_mm, widths) - _uniform_sum_cdf(-half - h_mm, widths)
+        spread = 0.5 * float(np.sum(widths))
+        out = np.where(np.abs(h_mm) <= half - spread, 1.0, 0.0)
+        band = np.nonzero((np.abs(h_mm) > half - spread) & (np.abs(h_mm) < half + spread))[0]
+        hb = h_mm[band]
+        out[band] = _uniform_sum_cdf(half - hb, widths) - _uniform_sum_cdf(-half - hb, widths)
+        return out
     nu_max = profile.nu_max
     reach = float(np.max(np.abs(h_mm))) if h_mm.size else 0.0
     nodes = int(math.ceil(quadrature_scale * (16 + 1.2 * _TWO_PI * nu_max * reach)))
