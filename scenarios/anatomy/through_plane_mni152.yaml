@@ -1,0 +1,58 @@
+# The through_plane scenario (scenarios/through_plane.yaml: the same motion, tracker and
+# estimators) on the MNI152 brain (phantoms/mni152.yaml, slice1 at z = 18 mm through the
+# lateral ventricles), T1-weighted SPGR (TR 5 ms, 15 deg, TE 2 ms), scored inside the
+# brain (metrics.mask: object, the default for mni152) with GM/WM/CSF regions.
+# Slow: the voxel phantom's slice physics costs about 15x the ACR's per spoke
+# (docs/phantoms.md, benchmarks/bench_phantoms.py); kept out of scenarios/*.yaml so that
+# `mrisim figures` does not run it. Run: mrisim run scenarios/anatomy/through_plane_mni152.yaml
+name: through_plane_mni152
+seed: 5
+phantom: mni152
+image:
+  n: 256
+  fov_mm: 250.0
+acquisition:
+  n_spokes: 804
+  tr_ms: 5.0
+  ordering: golden
+  physics: slice
+  slice_thickness_mm: 5.0
+  slice_position: slice1
+  slice_profile: rectangular
+  flip_angle_deg: 15.0
+  te_ms: 2.0
+recon:
+  method: adjoint
+  density: ramp
+motion:
+  - type: nod
+    axis: x
+    amplitude_deg: 4.0
+    onset_s: 0.3
+    duration_s: 1.2
+    translation_mm: [0.0, 1.5, 2.0]
+  - type: nod
+    axis: x
+    amplitude_deg: -3.0
+    onset_s: 1.8
+    duration_s: 0.8
+    translation_mm: [0.0, -1.0, -1.5]
+  - type: nod
+    axis: x
+    amplitude_deg: 5.0
+    onset_s: 2.8
+    duration_s: 1.1
+    translation_mm: [0.0, 2.0, 2.5]
+  - type: drift
+    rate_deg_per_s: [0.0, 0.5, 0.0]
+tracker:
+  sigma_mm: 0.1
+  sigma_vectors: 0.1
+estimators:
+  - oracle
+  - none
+  - static
+  - ukf
+  - kalman_cv
+  - kind: hankel
+    params: {window: 30}
