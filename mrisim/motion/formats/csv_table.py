@@ -14,6 +14,7 @@ their inverse.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -23,12 +24,12 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.config import StrictModel
 from mrisim.errors import MrisimInputError
+from mrisim.motion.formats.realign import check_radians
 from mrisim.motion.formats.recording import Recording, invert
 from mrisim.motion.formats.table import (
     check_samples,
     check_times,
-    columns_of,
-    delimited_rows,
+    named_columns,
     regular_times,
 )
 
@@ -92,13 +93,10 @@ def read(
 ) -> Recording:
     """Read a CSV/TSV recording with the column map ``columns`` (mrisim's own by default)."""
     cols = CsvColumns() if columns is None else columns
-    header, rows, line_nos = delimited_rows(
-        path, where=where, delimiter=_DELIMITERS[cols.delimiter]
-    )
     names = [*cols.translation, *cols.rotation_columns]
     if cols.time is not None:
         names = [cols.time, *names]
-    data = columns_of(header, rows, line_nos, names, path=path, where=where)
+    data, line_nos = named_columns(path, names, delimiter=_DELIMITERS[cols.delimiter], where=where)
     check_samples(data.shape[0], path=path, where=where)
     if cols.time is not None:
         t = data[:, 0] * _TIME_SCALE[cols.time_unit]
@@ -108,6 +106,10 @@ def read(
         t = regular_times(data.shape[0], sample_period_s, fmt="csv (no time column)", where=where)
     d = data[:, :3] * _LENGTH_SCALE[cols.translation_unit]
     rot_values = data[:, 3:]
+    if cols.rotation in ("euler", "rotvec") and cols.angle_unit == "rad":
+        check_radians(
+            rot_values, path=path, where=where, fmt="csv with angle_unit: rad", limit_rad=math.pi
+        )
     if cols.rotation == "quaternion":
         norm = np.linalg.norm(rot_values, axis=1)
         if np.any(np.abs(norm - 1.0) > 1e-3):
@@ -124,7 +126,11 @@ def read(
             raise MrisimInputError(
                 f"{where}: '{path}' line {line_nos[k]}: the 3 x 3 matrix is not a rotation"
             )
-    rot = _rotations(rot_values, cols).as_matrix().reshape(-1, 3, 3)
-    if cols.transform == "device_to_head":
-        rot, d = invert(rot, d)
-    return Recording(Path(path), "csv", t, rot, d, timed=cols.time is not None)
+
+    def rows(index: slice | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rot = _rotations(rot_values[index], cols).as_matrix().reshape(-1, 3, 3)
+        if cols.transform == "device_to_head":
+            return invert(rot, d[index])
+        return rot, d[index]
+
+    return Recording(Path(path), "csv", t, timed=cols.time is not None, rows=rows)

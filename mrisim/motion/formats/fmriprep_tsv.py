@@ -20,8 +20,7 @@ from mrisim.motion.formats.realign import check_radians, head_motion
 from mrisim.motion.formats.recording import Recording
 from mrisim.motion.formats.table import (
     check_samples,
-    columns_of,
-    delimited_rows,
+    named_columns,
     regular_times,
 )
 
@@ -33,8 +32,7 @@ DEVICE_AXES = fsl_par.DEVICE_AXES
 
 def read(path: Path, *, sample_period_s: float | None = None, where: str = "replay") -> Recording:
     """Read the motion columns of a confounds TSV."""
-    header, rows, line_nos = delimited_rows(path, where=where, delimiter="\t")
-    data = columns_of(header, rows, line_nos, COLUMNS, path=path, where=where)
+    data, _ = named_columns(path, COLUMNS, delimiter="\t", where=where)
     check_samples(data.shape[0], path=path, where=where)
     check_radians(data[:, 3:], path=path, where=where, fmt="fmriprep_tsv")
     t = regular_times(data.shape[0], sample_period_s, fmt="fmriprep_tsv", where=where)

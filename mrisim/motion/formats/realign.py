@@ -31,10 +31,17 @@ def head_motion(
     return invert(correction_rot, correction_t_mm)
 
 
-def check_radians(angles: NDArray[np.float64], *, path, where: str, fmt: str) -> None:
-    """One line if a rotation column is too large to be radians (a file in degrees)."""
+def check_radians(
+    angles: NDArray[np.float64], *, path, where: str, fmt: str, limit_rad: float = MAX_RADIANS
+) -> None:
+    """One line if a rotation column is too large to be radians (a file in degrees).
+
+    ``limit_rad`` is the largest plausible value: :data:`MAX_RADIANS` for a
+    realignment (head motion between volumes), pi for a table of absolute
+    poses (angles in radians are wrapped to [-pi, pi] by every tracker's software).
+    """
     peak = float(np.max(np.abs(angles))) if angles.size else 0.0
-    if peak > MAX_RADIANS:
+    if peak > limit_rad:
         raise MrisimInputError(
             f"{where}: '{path}' is read as {fmt}, whose rotations are radians, but one is "
             f"{peak:.3g} rad ({math.degrees(peak):.0f} deg); the file looks like degrees "

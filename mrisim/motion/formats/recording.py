@@ -20,7 +20,7 @@ device frame.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, replace
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -29,15 +29,31 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.errors import MrisimInputError
 
-__all__ = ["Recording", "AXIS_PATTERN", "axes_matrix", "map_axes", "relative_to", "invert"]
+__all__ = [
+    "Recording",
+    "PoseRows",
+    "AXIS_PATTERN",
+    "axes_matrix",
+    "map_axes",
+    "relative_to",
+    "invert",
+]
 
 #: One entry of a ``device_axes`` list: an optional sign and a device axis.
 AXIS_PATTERN = r"^[+-]?[xyz]$"
 
 
-@dataclass(frozen=True)
+#: ``rows(index)``: the rotations (k, 3, 3) and translations (k, 3) of the rows ``index``.
+PoseRows = Callable[[slice | NDArray[np.intp]], tuple[NDArray[np.float64], NDArray[np.float64]]]
+
+
 class Recording:
     """Samples of a rigid head trajectory as a file holds them (head -> device).
+
+    Either the transforms themselves (``rotations``, ``translations_mm``) or
+    ``rows``, a function converting the file's values of any rows into
+    transforms: a replay converts only the rows it plays (:meth:`poses`), a
+    summary all of them (the properties, converted once).
 
     Attributes
     ----------
@@ -56,12 +72,55 @@ class Recording:
         Whether the times come from the file (False: ``i * sample_period_s``).
     """
 
-    path: Path
-    format: str
-    t_s: NDArray[np.float64]
-    rotations: NDArray[np.float64]
-    translations_mm: NDArray[np.float64]
-    timed: bool = True
+    def __init__(
+        self,
+        path: Path,
+        format: str,
+        t_s: NDArray[np.float64],
+        rotations: NDArray[np.float64] | None = None,
+        translations_mm: NDArray[np.float64] | None = None,
+        timed: bool = True,
+        *,
+        rows: PoseRows | None = None,
+    ) -> None:
+        if (rows is None) == (rotations is None or translations_mm is None):
+            raise ValueError("a Recording takes rotations and translations_mm, or rows")
+        self.path = Path(path)
+        self.format = format
+        self.t_s = t_s
+        self.timed = timed
+        self._rows = rows
+        self._full = None if rows is not None else (rotations, translations_mm)
+
+    def _all(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if self._full is None:
+            rot, d = self._rows(slice(None))
+            for a in (rot, d):
+                a.setflags(write=False)
+            self._full = (rot, d)
+        return self._full
+
+    @property
+    def rotations(self) -> NDArray[np.float64]:
+        """Head-to-device rotations, shape (n, 3, 3)."""
+        return self._all()[0]
+
+    @property
+    def translations_mm(self) -> NDArray[np.float64]:
+        """Head-to-device translations (mm), shape (n, 3)."""
+        return self._all()[1]
+
+    def poses(
+        self, index: slice | NDArray[np.intp]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The rotations and translations of the rows ``index`` (only those converted)."""
+        if self._full is not None:
+            return self._full[0][index], self._full[1][index]
+        return self._rows(index)
+
+    def with_rows(self, rows: PoseRows) -> Recording:
+        """The same samples with their transforms given by ``rows``."""
+        return Recording(self.path, self.format, self.t_s, timed=self.timed, rows=rows)
 
     @property
     def n_samples(self) -> int:
@@ -108,8 +167,12 @@ def map_axes(recording: Recording, device_axes: NDArray) -> Recording:
     left-handed scaled-mm axes); ``A R A^T`` is a rotation either way.
     """
     a = np.asarray(device_axes, dtype=np.float64)
-    rot = np.einsum("ij,njk,lk->nil", a, recording.rotations, a)
-    return replace(recording, rotations=rot, translations_mm=recording.translations_mm @ a.T)
+
+    def rows(index: slice | NDArray[np.intp]) -> tuple[NDArray, NDArray]:
+        rot, d = recording.poses(index)
+        return np.einsum("ij,njk,lk->nil", a, rot, a), d @ a.T
+
+    return recording.with_rows(rows)
 
 
 def relative_to(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,8 +69,17 @@ FORMATS: dict[str, FormatInfo] = {
 
 
 def _first_line(path: Path, *, where: str) -> str:
-    lines = [ln for ln in read_text_lines(path, where=where) if ln.strip()]
-    return lines[0].strip() if lines else ""
+    """The file's first non-blank line, stripped (read without reading the whole file)."""
+    if not path.is_file():
+        read_text_lines(path, where=where)  # words the error
+    try:
+        with path.open(encoding="utf-8-sig") as fh:
+            for line in fh:
+                if line.strip():
+                    return line.strip()
+    except (OSError, UnicodeDecodeError):
+        read_text_lines(path, where=where)  # words the error
+    return ""
 
 
 def guess_format(path: str | Path, *, where: str = "replay") -> str:
@@ -142,6 +152,44 @@ def load_recording(
         Location prefix for error messages.
     """
     path = Path(path)
+    key = _cache_key(path, format, sample_period_s, columns, device_axes)
+    if key is not None and key in _LOADED:
+        _LOADED.move_to_end(key)
+        return _LOADED[key]
+    rec = _load(path, format, sample_period_s, columns, device_axes, where)
+    if key is not None:
+        _LOADED[key] = rec
+        while len(_LOADED) > _CACHE_SIZE:
+            _LOADED.popitem(last=False)
+    return rec
+
+
+#: Recordings read in this process, by file (path, size, modification time) and options:
+#: a file is parsed once however many times a run (check, then build) or a sweep asks for it.
+_LOADED: OrderedDict[tuple, Recording] = OrderedDict()
+_CACHE_SIZE = 4
+
+
+def _cache_key(path: Path, format, sample_period_s, columns, device_axes) -> tuple | None:
+    """The cache key of a load, None if the file cannot be stat'ed (the reader words that)."""
+    try:
+        stat = path.stat()
+        resolved = str(path.resolve())
+    except OSError:
+        return None
+    cols = None if columns is None else columns.model_dump_json()
+    axes = None if device_axes is None else tuple(device_axes)
+    return (resolved, stat.st_size, stat.st_mtime_ns, format, sample_period_s, cols, axes)
+
+
+def _read_only(rec: Recording) -> Recording:
+    """``rec`` with read-only arrays (it is shared by every later load of the file)."""
+    rec.t_s.setflags(write=False)
+    return rec
+
+
+def _load(path, format, sample_period_s, columns, device_axes, where: str) -> Recording:
+    """:func:`load_recording` without the cache."""
     name = guess_format(path, where=where) if format is None else format
     if name not in FORMATS:
         raise MrisimInputError(f"{where}: unknown format {name!r}; allowed: {', '.join(FORMATS)}")
@@ -151,4 +199,4 @@ def load_recording(
     kwargs = {"columns": columns} if name == "csv" else {}
     rec = info.reader(path, sample_period_s=sample_period_s, where=where, **kwargs)
     axes = info.device_axes if device_axes is None else device_axes
-    return map_axes(rec, axes_matrix(axes, where=f"{where}.device_axes"))
+    return _read_only(map_axes(rec, axes_matrix(axes, where=f"{where}.device_axes")))

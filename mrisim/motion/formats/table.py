@@ -5,12 +5,21 @@ SPM, AFNI, MaxFilter), a delimited table with a header (fMRIPrep, CSV), or a
 log with its own line syntax (XPACE). The helpers below read the first two
 kinds and turn every problem into a :class:`~mrisim.errors.MrisimInputError`
 naming the file and the line.
+
+A file of more than :data:`FAST_BYTES` is read by pandas' C parser in one
+call (:func:`fast_numeric_rows`, :func:`fast_columns`), which gives the same
+numbers as Python's ``float`` for every valid file; any file it does not
+read cleanly (a bad cell, a ragged row, a comment inside the data, a
+non-finite number) is read again line by line, so the error names its line
+exactly as for a small file.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +35,16 @@ __all__ = [
     "check_times",
     "check_samples",
     "regular_times",
+    "FAST_BYTES",
+    "LineNumbers",
+    "fast_numeric_rows",
+    "fast_columns",
+    "check_unique_columns",
+    "named_columns",
 ]
+
+#: Files larger than this (bytes) are parsed in one vectorised call.
+FAST_BYTES = 256 * 1024
 
 
 def read_text_lines(path: Path, *, where: str) -> list[str]:
@@ -63,6 +81,9 @@ def numeric_rows(
     Blank lines and lines starting with one of ``skip_prefixes`` are skipped.
     Returns the array and the line number of each row.
     """
+    fast = fast_numeric_rows(path, ncols=ncols, skip_prefixes=skip_prefixes)
+    if fast is not None:
+        return fast
     rows, line_nos = [], []
     for line_no, line in enumerate(read_text_lines(path, where=where), start=1):
         stripped = line.strip()
@@ -100,6 +121,19 @@ def delimited_rows(
     return header, [[c.strip() for c in row] for row in parsed[1:]], [i for i, _ in numbered[1:]]
 
 
+def check_unique_columns(
+    header: list[str], names: Sequence[str], *, path: Path, where: str
+) -> None:
+    """One line if a column the reader uses appears more than once in the header."""
+    for name in dict.fromkeys(names):
+        places = [i + 1 for i, h in enumerate(header) if h == name]
+        if len(places) > 1:
+            raise MrisimInputError(
+                f"{where}: '{path}' names column {name!r} {len(places)} times (columns "
+                f"{', '.join(map(str, places))}); each column it reads must appear once"
+            )
+
+
 def columns_of(
     header: list[str],
     rows: list[list[str]],
@@ -116,6 +150,7 @@ def columns_of(
             f"{where}: '{path}' lacks column(s) {', '.join(missing)}; it has "
             f"{', '.join(header[:12])}{' ...' if len(header) > 12 else ''}"
         )
+    check_unique_columns(header, names, path=path, where=where)
     idx = [header.index(c) for c in names]
     out = []
     for row, line_no in zip(rows, line_nos, strict=True):
@@ -156,3 +191,131 @@ def regular_times(n: int, sample_period_s: float | None, *, fmt: str, where: str
     if not (math.isfinite(sample_period_s) and sample_period_s > 0):
         raise MrisimInputError(f"{where}: sample_period_s must be > 0, got {sample_period_s}")
     return np.arange(n, dtype=np.float64) * float(sample_period_s)
+
+
+class LineNumbers(Sequence[int]):
+    """The file line of each data row, found only when a message needs one.
+
+    The vectorised readers do not split the file into lines; an error after
+    parsing (a time that does not increase, a bad quaternion) asks for the
+    line of one row, and only then are the lines counted.
+    """
+
+    def __init__(self, text: str, *, skip_prefixes: tuple[str, ...], skip_first: bool) -> None:
+        self._text = text
+        self._skip = skip_prefixes
+        self._skip_first = skip_first
+        self._lines: list[int] | None = None
+
+    def _all(self) -> list[int]:
+        if self._lines is None:
+            numbered = [
+                i
+                for i, ln in enumerate(self._text.splitlines(), start=1)
+                if ln.strip() and not (self._skip and ln.strip().startswith(self._skip))
+            ]
+            self._lines = numbered[1:] if self._skip_first else numbered
+        return self._lines
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+    def __getitem__(self, k):  # noqa: ANN001 - int or slice, as a list
+        return self._all()[k]
+
+
+def _large_text(path: Path) -> str | None:
+    """The file's text if it is a readable file larger than :data:`FAST_BYTES`, else None."""
+    try:
+        if Path(path).stat().st_size <= FAST_BYTES:
+            return None
+        return Path(path).read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None  # the line-by-line reader words the error
+
+
+def _parse(body: str, **options) -> np.ndarray | None:
+    """``body`` as a float array by pandas' C parser; None if any cell is not a finite number."""
+    import pandas as pd  # slow to import; only large files need it
+
+    try:
+        frame = pd.read_csv(io.StringIO(body), header=None, dtype=np.float64, engine="c", **options)
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        return None
+    data = frame.to_numpy(dtype=np.float64)
+    if data.ndim != 2 or data.shape[0] == 0 or not np.all(np.isfinite(data)):
+        return None
+    return data
+
+
+def fast_numeric_rows(
+    path: Path, *, ncols: tuple[int, ...], skip_prefixes: tuple[str, ...]
+) -> tuple[NDArray[np.float64], LineNumbers] | None:
+    """What :func:`numeric_rows` returns, in one vectorised parse; None: read line by line.
+
+    Lines starting with a skipped prefix are allowed only before the first
+    data row (a header); anything else goes to the line-by-line reader.
+    """
+    text = _large_text(path)
+    if text is None:
+        return None
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        line = text[start:end].strip()
+        if line and not line.startswith(skip_prefixes):
+            break
+        start = end + 1
+    body = text[start:]
+    if any(prefix in body for prefix in skip_prefixes):
+        return None
+    data = _parse(body, sep=r"\s+", quoting=csv.QUOTE_NONE)
+    if data is None or data.shape[1] not in ncols:
+        return None
+    return data, LineNumbers(text, skip_prefixes=skip_prefixes, skip_first=False)
+
+
+def fast_columns(
+    path: Path, names: list[str], *, delimiter: str | None, where: str
+) -> tuple[NDArray[np.float64], LineNumbers] | None:
+    """What :func:`columns_of` returns for a delimited file, in one parse; None: line by line."""
+    text = _large_text(path)
+    if text is None:
+        return None
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        if text[start:end].strip():
+            break
+        start = end + 1
+    header_line, body = text[start:end], text[end + 1 :]
+    if delimiter is None:
+        delimiter = "\t" if "\t" in header_line else ","
+    header = [name.strip() for name in next(csv.reader([header_line], delimiter=delimiter))]
+    if any(c not in header for c in names):
+        return None
+    check_unique_columns(header, names, path=path, where=where)
+    idx = [header.index(c) for c in names]
+    order = sorted(set(idx))
+    data = _parse(body, sep=delimiter, skipinitialspace=True, usecols=order)
+    if data is None or data.shape[1] != len(order):
+        return None
+    data = data[:, [order.index(i) for i in idx]]
+    return np.ascontiguousarray(data), LineNumbers(text, skip_prefixes=(), skip_first=True)
+
+
+def named_columns(
+    path: Path, names: list[str], *, delimiter: str | None, where: str
+) -> tuple[NDArray[np.float64], Sequence[int]]:
+    """The named columns of a delimited file with a header, and each row's line number.
+
+    One vectorised parse for a large file (:func:`fast_columns`), else
+    :func:`delimited_rows` and :func:`columns_of`.
+    """
+    fast = fast_columns(path, names, delimiter=delimiter, where=where)
+    if fast is not None:
+        return fast
+    header, rows, line_nos = delimited_rows(path, where=where, delimiter=delimiter)
+    return columns_of(header, rows, line_nos, names, path=path, where=where), line_nos
