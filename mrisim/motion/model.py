@@ -30,7 +30,7 @@ from mrisim.geometry.pose import Pose, RigidMotion
 from mrisim.motion.components import MotionComponent, Params, as_times
 from mrisim.motion.formats.trajectory import RecordedTrajectory
 
-__all__ = ["Motion", "build_motion", "check_reach", "MAX_REACH_MM"]
+__all__ = ["Motion", "build_motion", "check_reach", "replay_gaps", "MAX_REACH_MM"]
 
 
 class Motion:
@@ -144,6 +144,28 @@ def check_reach(motion: RigidMotion, duration_s: float, *, where: str) -> None:
             f"{where}: the head would move {reach[k]:.3g} mm from its reference pose "
             f"(at t = {times[k]:.3g} s); allowed: at most {MAX_REACH_MM:g} mm"
         )
+
+
+def replay_gaps(motion: Motion, duration_s: float, *, where: str) -> list[str]:
+    """One line for each replay whose recording ends before the scan does.
+
+    Past its last sample a replay holds the last pose, so a ``time_offset_s``
+    beyond the recording's end replays a motion-free scan; the line says so.
+    """
+    lines = []
+    for i, (comp, ev) in enumerate(zip(motion.components, motion._evaluators, strict=True)):
+        if isinstance(ev, RecordedTrajectory) and ev.end_s < duration_s:
+            rec = ev.recording
+            if ev.end_s <= 0:
+                what = "the whole scan lies past its end: the replay is motion-free"
+            else:
+                what = f"only the first {ev.end_s:.3g} s of the scan move, then the last pose holds"
+            lines.append(
+                f"{where}[{i}]: '{rec.path}' ends at {float(rec.t_s[-1]):.6g} s, the scan plays "
+                f"its {ev.start_s:.6g}-{ev.start_s + duration_s:.6g} s; {what} "
+                f"(time_offset_s: {comp.time_offset_s:g})"
+            )
+    return lines
 
 
 def build_motion(

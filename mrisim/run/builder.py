@@ -16,6 +16,7 @@ modules never see a scenario model.
 from __future__ import annotations
 
 import math
+import sys
 from functools import partial
 from pathlib import Path
 
@@ -24,7 +25,7 @@ import numpy as np
 from mrisim.errors import MrisimInputError
 from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
-from mrisim.motion.model import Motion, build_motion, check_reach
+from mrisim.motion.model import Motion, build_motion, check_reach, replay_gaps
 from mrisim.phantom.files import load_phantom
 from mrisim.phantom.phantom2d import Phantom
 from mrisim.phantom.phantom3d import Phantom3D
@@ -311,7 +312,9 @@ def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> Non
         raise MrisimInputError(problem)
     build_physics(scenario, _load_phantom(scenario))
     motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
-    check_reach(motion, scenario.duration_s, where=f"{scenario.source or '<scenario>'}: motion")
+    check_reach(motion, scenario.duration_s, where=f"{source}: motion")
+    for line in replay_gaps(motion, scenario.duration_s, where=f"{source}: motion"):
+        print(f"mrisim: warning: {line}", file=sys.stderr)
     for i, spec in enumerate(scenario.estimators):
         if params_model(spec.kind, search_dir=scenario.base_dir) is None:
             try:
