@@ -99,6 +99,17 @@ def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
     sub.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
 
+def _reopen_closed_streams() -> None:
+    """Reopen stdout or stderr if a plug-in closed it (their file descriptors stay open)."""
+    for name, fd in (("stdout", 1), ("stderr", 2)):
+        stream = getattr(sys, name)
+        if stream is None or stream.closed:
+            try:
+                setattr(sys, name, open(fd, "w", closefd=False, errors="backslashreplace"))  # noqa: SIM115
+            except OSError:
+                pass
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from mrisim.run.builder import check_scenario, load_scenario, run_scenario
     from mrisim.run.folder import write_run
@@ -109,6 +120,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_scenario(scenario, output_dir=out)
     run = run_scenario(scenario, progress=not args.no_progress)
     write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
+    _reopen_closed_streams()
     print(metrics_table({k: v.metrics for k, v in run.estimators.items()}))
     if run.noise_floor is not None:
         print(

@@ -105,7 +105,7 @@ GridValues = Annotated[list[Any], BeforeValidator(expand_values), Field(min_leng
 
 
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, with duplicate keys refused and YAML 1.2 floats."""
+    """PyYAML's safe loader, with duplicate keys refused and YAML 1.2 ints and floats."""
 
 
 def _construct_mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -141,6 +141,26 @@ _Loader.add_implicit_resolver(
     ),
     list("-+0123456789."),
 )
+
+
+# YAML 1.2's int (core schema): decimal digits (a leading zero is still decimal: 0100 is 100),
+# 0o octal and 0x hexadecimal; not YAML 1.1's 0100 octal, 0b binary, 1_000 or 1:30 sexagesimal.
+_INT_12 = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != "tag:yaml.org,2002:int"]
+    for first, resolvers in _Loader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver("tag:yaml.org,2002:int", _INT_12, list("-+0123456789"))
+
+
+def _construct_int(loader: _Loader, node: yaml.ScalarNode) -> int:
+    text = loader.construct_scalar(node)
+    if text.startswith(("0o", "0x")):
+        return int(text[2:], 8 if text[1] == "o" else 16)
+    return int(text, 10)
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 #: Deepest nesting of mappings and lists a file may have.

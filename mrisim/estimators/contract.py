@@ -85,6 +85,10 @@ class Estimator(Protocol):
     #     """Poses at ``times_s`` from every sample, past and future; no state change."""
 
 
+#: Largest translation component (mm) a pose may have: ten times a scanner bore's length.
+MAX_TRANSLATION_MM = 1e4
+
+
 class InvalidPoseError(ValueError):
     """An estimator returned something that is not a finite rigid pose."""
 
@@ -93,13 +97,19 @@ def check_pose(pose: object, label: str, spoke: int) -> Pose:
     """``pose`` if it is a finite rigid pose; otherwise :class:`InvalidPoseError` saying why.
 
     The message names the estimator, the spoke and the part at fault (not a
-    Pose, a translation that is not finite, a rotation that is not in SO(3)).
+    Pose, a translation that is not finite or beyond :data:`MAX_TRANSLATION_MM`, a rotation that
+    is not in SO(3)).
     """
     where = f"estimator {label!r} returned an invalid pose at spoke {spoke}"
     if not isinstance(pose, Pose):
         raise InvalidPoseError(f"{where}: a {type(pose).__name__}, not a mrisim.geometry.pose.Pose")
     if not np.all(np.isfinite(pose.translation_mm)):
         raise InvalidPoseError(f"{where}: the translation is not finite ({pose.translation_mm})")
+    if np.max(np.abs(pose.translation_mm)) > MAX_TRANSLATION_MM:
+        raise InvalidPoseError(
+            f"{where}: the translation {pose.translation_mm} mm is beyond "
+            f"{MAX_TRANSLATION_MM:g} mm, which no head in a scanner reaches"
+        )
     if not is_rotation(pose.rotation):
         finite = np.all(np.isfinite(pose.rotation))
         why = "not finite" if not finite else f"det {np.linalg.det(pose.rotation):.3g}"

@@ -173,6 +173,20 @@ def _import_reference(ref: str, *, where: str | None, search_dir: Path | None = 
             module = importlib.import_module(module_name)
     except ImportError as exc:
         raise MrisimInputError(_at(where, f"cannot import estimator {ref!r} ({exc})")) from None
+    except SyntaxError as exc:  # the module's own text: one line naming its file and line
+        place = f"{Path(exc.filename or module_name).name} line {exc.lineno}"
+        raise MrisimInputError(
+            _at(where, f"cannot import estimator {ref!r}: syntax error in {place} ({exc.msg})")
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - the module raised while importing: a bad input
+        message = str(exc).splitlines()[0] if str(exc) else ""
+        raise MrisimInputError(
+            _at(
+                where,
+                f"cannot import estimator {ref!r}: importing it raised "
+                f"{type(exc).__name__}{': ' + message if message else ''}",
+            )
+        ) from None
     try:
         return getattr(module, attr)
     except AttributeError:
@@ -203,6 +217,28 @@ def _check_class(obj: Any, kind: str, where: str | None) -> type:
     return obj
 
 
+def _plugin_class(obj: Any, kind: str, where: str | None) -> type:
+    """A plug-in's class, checked; ``needs_truth`` is reserved to the built-in oracle."""
+    if not kind.isascii():
+        raise MrisimInputError(
+            _at(
+                where,
+                f"{kind!r} is not ASCII; results.h5 and the exports store estimator kinds and "
+                "labels as ASCII: import the class under an ASCII module and class name",
+            )
+        )
+    cls = _check_class(obj, kind, where)
+    if getattr(cls, "needs_truth", False):
+        raise MrisimInputError(
+            _at(
+                where,
+                f"{kind!r} sets needs_truth = True, which only the built-in oracle may: a "
+                "plug-in estimates the pose from the tracker samples, never from the ground truth",
+            )
+        )
+    return cls
+
+
 def estimator_class(
     kind: str, *, where: str | None = "estimator", search_dir: Path | None = None
 ) -> type:
@@ -231,10 +267,10 @@ def estimator_class(
             obj = eps[kind].load()
         except Exception as exc:  # a broken third-party package: one line, not a traceback
             raise MrisimInputError(_at(where, f"cannot load estimator {kind!r} ({exc})")) from None
-        return _check_class(obj, kind, where)
+        return _plugin_class(obj, kind, where)
     if ":" in kind:
         obj = _import_reference(kind, where=where, search_dir=search_dir)
-        return _check_class(obj, kind, where)
+        return _plugin_class(obj, kind, where)
     allowed = ", ".join(registered_names())
     raise MrisimInputError(
         _at(where, f"unknown estimator {kind!r}; allowed: {allowed}, or 'package.module:Class'")

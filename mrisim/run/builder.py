@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from mrisim.errors import MrisimInputError
+from mrisim.geometry.pose import Pose
 from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
 from mrisim.motion.model import Motion, build_motion, check_reach, replay_gaps
@@ -310,7 +311,10 @@ def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> Non
     problem = check_resources(_run_size(scenario), where=source, output_dir=output_dir)
     if problem is not None:
         raise MrisimInputError(problem)
-    build_physics(scenario, _load_phantom(scenario))
+    physics = build_physics(scenario, _load_phantom(scenario))
+    _check_signal(scenario, physics)
+    _check_noise(scenario, physics)
+    _check_windows(scenario)
     motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
     check_reach(motion, scenario.duration_s, where=f"{source}: motion")
     for line in replay_gaps(motion, scenario.duration_s, where=f"{source}: motion"):
@@ -328,6 +332,70 @@ def check_scenario(scenario: Scenario, *, output_dir: Path | None = None) -> Non
                 raise
             except Exception:  # noqa: S110 - a broken plug-in fails in the run, costing only itself
                 pass
+
+
+#: Most a k-space noise sigma may be, in units of the largest sample of the motion-free
+#: k-space: beyond it every image is noise, and the images' squares overflow.
+MAX_NOISE_TO_SIGNAL = 1e6
+#: Least image SNR ``acquisition.snr`` may ask for (below it the image is noise).
+MIN_SNR = 1e-3
+
+
+def _centre_signal(scenario: Scenario, physics: SpokePhysics) -> float:
+    """The largest |signal| of the motion-free k-space on a small grid around its centre (mm^2)."""
+    k_max = 0.5 * scenario.image.n / scenario.image.fov_mm
+    k = np.linspace(-k_max, k_max, 17)
+    kx, ky = np.meshgrid(k, k)
+    identity = Pose.identity()
+    values = physics.signal(np.stack([kx.ravel(), ky.ravel()]), identity, identity)
+    return float(np.max(np.abs(values)))
+
+
+def _check_signal(scenario: Scenario, physics: SpokePhysics) -> None:
+    """Refuse a phantom (or slice) with no signal: no image to score against."""
+    if not _centre_signal(scenario, physics) > 0:
+        raise MrisimInputError(
+            f"{scenario.source or '<scenario>'}: phantom: {scenario.phantom!r} gives no signal "
+            "(every intensity is zero, or the slice misses it); a gold standard of zeros "
+            "cannot score a run; allowed: a phantom with a nonzero intensity in the slice"
+        )
+
+
+def _check_noise(scenario: Scenario, physics: SpokePhysics) -> None:
+    """Refuse a noise level beyond :data:`MAX_NOISE_TO_SIGNAL` or an SNR below :data:`MIN_SNR`."""
+    source = scenario.source or "<scenario>"
+    acq = scenario.acquisition
+    if acq.snr is not None and acq.snr < MIN_SNR:
+        raise MrisimInputError(
+            f"{source}: acquisition.snr: {acq.snr:g} is below {MIN_SNR:g}, an image of pure "
+            f"noise; allowed: at least {MIN_SNR:g}"
+        )
+    if acq.noise_sigma:
+        limit = MAX_NOISE_TO_SIGNAL * _centre_signal(scenario, physics)
+        if acq.noise_sigma > limit:
+            raise MrisimInputError(
+                f"{source}: acquisition.noise_sigma: {acq.noise_sigma:g} is more than "
+                f"{MAX_NOISE_TO_SIGNAL:g} times the phantom's largest k-space sample; every image "
+                f"would be noise (and overflow); allowed: at most {limit:.3g}"
+            )
+
+
+def _check_windows(scenario: Scenario) -> None:
+    """Refuse a Hankel window longer than the scan's tracker samples (it never leaves warm-up)."""
+    source = scenario.source or "<scenario>"
+    config = scenario.tracker.to_config(scenario.acquisition.tr_ms)
+    n_samples = int(scenario.duration_s / config.period_s) + 1
+    for i, spec in enumerate(scenario.estimators):
+        model = params_model(spec.kind, search_dir=scenario.base_dir)
+        window = getattr(model.model_validate(spec.params), "window", None) if model else None
+        if spec.kind in ("hankel", "hankel_kalman") and window is not None:
+            if window + 1 > n_samples:
+                raise MrisimInputError(
+                    f"{source}: estimators[{i}].params.window: {window} needs {window + 1} "
+                    f"tracker samples and the scan has {n_samples}; it would never leave its "
+                    f"warm-up and report the static fit as {spec.label!r}; allowed: at most "
+                    f"{n_samples - 1}"
+                )
 
 
 def _run_size(scenario: Scenario) -> RunSize:

@@ -43,6 +43,7 @@ Layout (lengths in mm, times in s, k in cycles/mm):
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -76,9 +77,30 @@ IMAGE_AXES = (
 _COMPRESS_ABOVE = 1024  # elements: smaller arrays are stored plainly
 
 
+def _strict(obj: Any, where: str, reasons: dict[str, str]) -> Any:
+    """``obj`` with every non-finite float as None, its place and value noted in ``reasons``."""
+    if isinstance(obj, dict):
+        return {k: _strict(v, f"{where}.{k}" if where else str(k), reasons) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_strict(v, f"{where}[{i}]", reasons) for i, v in enumerate(obj)]
+    if isinstance(obj, float | np.floating) and not math.isfinite(obj):
+        reasons[where] = f"{float(obj)} (not a finite number; JSON has none, so it is null)"
+        return None
+    return obj
+
+
 def write_json(path: str | Path, data: Any) -> None:
-    """Write ``data`` as indented JSON."""
-    Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    """Write ``data`` as indented, strict JSON.
+
+    JSON has no NaN or infinity: a non-finite number is written as ``null``
+    and, for a mapping, its place and value are listed under ``null_values``.
+    """
+    reasons: dict[str, str] = {}
+    strict = _strict(data, "", reasons)
+    if reasons and isinstance(strict, dict):
+        strict["null_values"] = reasons
+    text = json.dumps(strict, indent=2, allow_nan=False)
+    Path(path).write_text(text + "\n", encoding="utf-8")
 
 
 def _put(group: h5py.Group, name: str, data: Any, units: str, description: str) -> h5py.Dataset:

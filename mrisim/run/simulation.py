@@ -389,7 +389,11 @@ def _noise(
     chain, combiner, info = inputs.receive, inputs.combiner, inputs.info
     if chain.noise_entropy is None:  # drawn exactly when there is noise
         return 0.0, None, None
-    rendered = inputs.phantom.image(inputs.n, inputs.fov_mm) if info.snr else None
+    rendered = None
+    if info.snr and isinstance(inputs.phantom, Phantom3D):  # the slice's own reference image
+        rendered = np.abs(combiner.reference_image(inputs.reconstructor, gold_kspace))
+    elif info.snr:
+        rendered = inputs.phantom.image(inputs.n, inputs.fov_mm)
     sigma = combiner.noise_sigma(
         inputs.reconstructor,
         gold_kspace,

@@ -80,7 +80,11 @@ def observation_matrix(points_mm: ArrayLike, vectors: ArrayLike) -> NDArray[np.f
 SIGMA_FLOOR = 1e-6
 
 #: Largest condition number of the column-normalised ``B`` that counts as determining the pose.
-MAX_CONDITION = 1e8
+#: The fit ``x = B^+ y`` can amplify a relative error of the samples by up to this factor.
+#: Tracker noise is at least about 1e-4 of the marker spread (0.01 mm over 100 mm, the best
+#: optical trackers), so above 1e4 the pose can be off by the order of itself: points collinear
+#: or coplanar to within a millimetre or less give such geometries. The presets lie below 300.
+MAX_CONDITION = 1e4
 
 
 def _affine_rank(points: NDArray[np.float64]) -> int:
@@ -116,7 +120,9 @@ def geometry_problem(points_mm: ArrayLike, vectors: ArrayLike) -> str | None:
         if rank == 12 and singular[0] / singular[-1] > MAX_CONDITION:
             return (
                 f"the fit is ill-conditioned (condition number {singular[0] / singular[-1]:.2g} "
-                f"> {MAX_CONDITION:.0e}): the points are nearly collinear or coplanar"
+                f"> {MAX_CONDITION:.0e}): the points are nearly collinear or coplanar, so the "
+                "fit would amplify the tracker noise into errors as large as the pose itself; "
+                "spread the points in 3D by more than a few millimetres"
             )
     if rank == 12:
         return None
