@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from mrisim.errors import MrisimInputError
-from mrisim.geometry.pose import Pose
 from mrisim.estimators import Estimator, build_estimator
 from mrisim.estimators.registry import params_model
+from mrisim.geometry.pose import Pose
 from mrisim.motion.model import Motion, build_motion, check_reach, replay_gaps
 from mrisim.phantom.files import load_phantom
 from mrisim.phantom.phantom2d import Phantom
