@@ -11,6 +11,12 @@ the outcomes per kind of damage; the only acceptable ones are "ran" (exit 0,
 results written) and "refused" (exit 2, one line, nothing written). Anything
 else (a traceback, another exit status, validate and run disagreeing, more than
 one line) is listed in full.
+
+``--families NAME ...`` adds hand-written families of cases (``--cases 0`` for
+only those): ``feature pairs`` (the pairwise covering array of
+``tests/run/test_feature_pairs.py``), ``recording size and shape``,
+``hostile plug-ins`` and ``silent-wrong checks``; each is a function in
+:data:`FAMILIES` returning its cases, a name and the files of the case's folder.
 """
 
 from __future__ import annotations
@@ -18,14 +24,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
+import importlib.util
 import io
 import random
 import shutil
 import sys
 import tempfile
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from mrisim.cli import main
@@ -183,16 +192,288 @@ def classify(folder: Path, raw: bytes) -> tuple[str, str]:
     return "UNEXPECTED", f"validate {v_status} {v_err[-1:]}; run {r_status} {r_err[-1:]}"
 
 
+# --------------------------------------------------------------------------- families
+
+#: One hand-written case: its name and the files of its folder ("scenario.yaml" among them).
+Case = tuple[str, dict[str, bytes]]
+
+TINY = {
+    "name": "survey",
+    "seed": 1,
+    "phantom": "acr_slice1",
+    "image": {"n": 16, "fov_mm": 250.0},
+    "acquisition": {"n_spokes": 40, "tr_ms": 5.0},
+    "estimators": ["none"],
+}
+
+
+def _scenario(**changes) -> bytes:
+    data = copy.deepcopy(TINY)
+    for key, value in changes.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            data[key].update(value)
+        else:
+            data[key] = value
+    return yaml.safe_dump(data, sort_keys=False).encode()
+
+
+def _trace_csv(n: int, rate_hz: float, *, extra: str = "") -> bytes:
+    rng = np.random.default_rng(0)
+    rows = np.column_stack([np.arange(n) / rate_hz, np.cumsum(rng.normal(0, 1e-3, (n, 6)), 0)])
+    buf = io.StringIO()
+    buf.write("t_s,tx_mm,ty_mm,tz_mm,rx_deg,ry_deg,rz_deg" + extra + "\n")
+    np.savetxt(buf, rows if not extra else np.column_stack([rows, rows[:, 1]]), "%.6f", ",")
+    return buf.getvalue().encode()
+
+
+def _replay(file: str, **keys) -> list[dict]:
+    return [{"type": "replay", "file": file, **keys}]
+
+
+def recording_cases() -> list[Case]:
+    """Recordings long and short, in and out of the scan's time, with odd columns."""
+    par = io.StringIO()
+    np.savetxt(par, np.random.default_rng(1).normal(0, 1e-3, (10**6, 6)), "%.6g")
+    rad = b"t,x,y,z,a,b,c\n0,0,0,0,0,0,0\n1,0,0,0,30,0,0\n"
+    cols = {"time": "t", "translation": ["x", "y", "z"], "rotation_columns": ["a", "b", "c"]}
+    return [
+        (
+            "1e6 rows at 10 kHz (csv) into 0.2 s",
+            {
+                "m.csv": _trace_csv(10**6, 1e4),
+                "scenario.yaml": _scenario(motion=_replay("m.csv", time_offset_s=50.0)),
+            },
+        ),
+        (
+            "1e6 rows (.par, TR 0.1 ms) into 0.2 s",
+            {
+                "m.par": par.getvalue().encode(),
+                "scenario.yaml": _scenario(motion=_replay("m.par", sample_period_s=1e-4)),
+            },
+        ),
+        (
+            "2 rows",
+            {"m.csv": _trace_csv(2, 10.0), "scenario.yaml": _scenario(motion=_replay("m.csv"))},
+        ),
+        (
+            "1 row",
+            {"m.csv": _trace_csv(1, 10.0), "scenario.yaml": _scenario(motion=_replay("m.csv"))},
+        ),
+        (
+            "time_offset_s past the end (warns)",
+            {
+                "m.csv": _trace_csv(100, 100.0),
+                "scenario.yaml": _scenario(motion=_replay("m.csv", time_offset_s=5.0)),
+            },
+        ),
+        (
+            "a column twice",
+            {
+                "m.csv": _trace_csv(100, 100.0, extra=",tx_mm"),
+                "scenario.yaml": _scenario(motion=_replay("m.csv")),
+            },
+        ),
+        (
+            "radian columns of 30 rad",
+            {
+                "m.csv": rad,
+                "scenario.yaml": _scenario(
+                    motion=_replay("m.csv", format="csv", columns={**cols, "angle_unit": "rad"})
+                ),
+            },
+        ),
+        (
+            "time going back at row 400000 of 1e6",
+            {
+                "m.csv": _trace_csv(10**6, 1e4).replace(b"\n40.000000,", b"\n39.000000,", 1),
+                "scenario.yaml": _scenario(motion=_replay("m.csv")),
+            },
+        ),
+    ]
+
+
+PLUGIN = """
+import sys
+import numpy as np
+from mrisim.geometry.pose import Pose
+
+
+class Plain:
+    name = "plain"
+
+    def reset(self, setup):
+        pass
+
+    def update(self, sample):
+        pass
+
+    def predict(self, t_s):
+        return Pose.identity()
+"""
+
+
+def _plugin(source: str, kind: str) -> dict[str, bytes]:
+    return {
+        f"{kind.split(':')[0]}.py": source.encode(),
+        "scenario.yaml": _scenario(estimators=["none", kind]),
+    }
+
+
+def plugin_cases() -> list[Case]:
+    """Plug-ins that break, lie, ask for the truth or damage the process's streams."""
+    method = "    def predict(self, t_s):\n        return Pose.identity()"
+
+    def with_predict(body: str) -> str:
+        return PLUGIN.replace(method, "    def predict(self, t_s):\n        " + body)
+
+    return [
+        ("syntax error", _plugin("class Broken(:\n    pass\n", "broken:Broken")),
+        ("raises while importing", _plugin("raise RuntimeError('licence')\n", "raising:X")),
+        ("non-ASCII class", _plugin(PLUGIN.replace("class Plain", "class Ünï"), "uni:Ünï")),
+        (
+            "needs_truth = True",
+            _plugin(
+                PLUGIN.replace('name = "plain"', 'name = "plain"\n    needs_truth = True'),
+                "tr:Plain",
+            ),
+        ),
+        (
+            "closes stdout",
+            _plugin(
+                PLUGIN.replace(
+                    "    def reset(self, setup):\n        pass",
+                    "    def reset(self, setup):\n        sys.stdout.close()",
+                ),
+                "closer:Plain",
+            ),
+        ),
+        (
+            "prints on every spoke",
+            _plugin(
+                with_predict("print('x' * 200)\n        return Pose.identity()"), "noisy:Plain"
+            ),
+        ),
+        (
+            "a 1e300 mm translation",
+            _plugin(
+                with_predict("return Pose(np.eye(3), np.array([1e300, 0.0, 0.0]))"), "far:Plain"
+            ),
+        ),
+        (
+            "a NaN rotation",
+            _plugin(
+                with_predict("return Pose(np.full((3, 3), np.nan), np.zeros(3))"), "nanrot:Plain"
+            ),
+        ),
+        ("predict raises", _plugin(with_predict("raise ZeroDivisionError"), "raiser:Plain")),
+    ]
+
+
+def silent_wrong_cases() -> list[Case]:
+    """Inputs that ran to a wrong result without a word."""
+    line = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [100.0, 1e-3, 0.0], [150.0, 0.0, 1e-3]]
+    return [
+        (
+            "points collinear within 1e-3 mm",
+            {
+                "scenario.yaml": _scenario(
+                    tracker={"points_mm": line, "vectors": []}, estimators=["static"]
+                )
+            },
+        ),
+        (
+            "points collinear within 1e-9 mm",
+            {
+                "scenario.yaml": _scenario(
+                    tracker={
+                        "points_mm": [[p[0], p[1] * 1e-6, p[2] * 1e-6] for p in line],
+                        "vectors": [],
+                    },
+                    estimators=["static"],
+                )
+            },
+        ),
+        ("noise_sigma: 1e300", {"scenario.yaml": _scenario(acquisition={"noise_sigma": 1e300})}),
+        ("snr: 1e-300", {"scenario.yaml": _scenario(acquisition={"snr": 1e-300})}),
+        (
+            "n_spokes: 0100 (read as 100)",
+            {"scenario.yaml": _scenario().replace(b"n_spokes: 40", b"n_spokes: 0100")},
+        ),
+        (
+            "hankel window 60 on 40 spokes",
+            {"scenario.yaml": _scenario(estimators=[{"kind": "hankel", "params": {"window": 60}}])},
+        ),
+        (
+            "snr with the 3D acr phantom",
+            {"scenario.yaml": _scenario(phantom="acr", acquisition={"snr": 20.0})},
+        ),
+        (
+            "a zero-intensity phantom",
+            {
+                "dark.yaml": b"name: dark\nshapes:\n"
+                b"  - {type: disk, radius_mm: 90.0, intensity: 0.0}\n",
+                "scenario.yaml": _scenario(phantom="dark.yaml"),
+            },
+        ),
+    ]
+
+
+def feature_pair_cases() -> list[Case]:
+    """The pairwise covering array of tests/run/test_feature_pairs.py, as scenario files."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "run" / "test_feature_pairs.py"
+    spec = importlib.util.spec_from_file_location("feature_pairs", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return [
+        (
+            "pair " + ", ".join(f"{k}={v}" for k, v in case.items() if v not in (None, False)),
+            {
+                "feature_plugin.py": module.PLUGIN.encode(),
+                "scenario.yaml": yaml.safe_dump(module.scenario_of(case)).encode(),
+            },
+        )
+        for case in module.CASES
+    ]
+
+
+#: The hand-written families, by name (``--families``).
+FAMILIES: dict[str, Callable[[], list[Case]]] = {
+    "feature pairs": feature_pair_cases,
+    "recording size and shape": recording_cases,
+    "hostile plug-ins": plugin_cases,
+    "silent-wrong checks": silent_wrong_cases,
+}
+
+
+def run_family(name: str, root: Path, table, unexpected, examples, *, limit: int | None) -> None:
+    """Every case of a family through validate and run, counted under the family's name."""
+    for i, (case, files) in enumerate(FAMILIES[name]()[:limit]):
+        folder = root / f"{name.replace(' ', '_')}{i}"
+        folder.mkdir()
+        for file, data in files.items():
+            if file != "scenario.yaml":
+                (folder / file).write_bytes(data)
+        outcome, message = classify(folder, files["scenario.yaml"])
+        table[name][outcome] += 1
+        print(f"  {name}: {case}: {outcome}{': ' + message[:140] if message else ''}", flush=True)
+        if outcome == "UNEXPECTED":
+            unexpected.append((f"{name}: {case}", message))
+        shutil.rmtree(folder)
+
+
 def main_survey() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--families", nargs="*", default=[], choices=[*FAMILIES, "all"])
+    parser.add_argument("--limit", type=int, help="at most this many cases of each family")
     args = parser.parse_args()
     rng = random.Random(args.seed)
     table: dict[str, Counter] = defaultdict(Counter)
     unexpected = []
     examples: dict[str, str] = {}
     root = Path(tempfile.mkdtemp(prefix="mrisim-survey-"))
+    families = list(FAMILIES) if "all" in args.families else args.families
     try:
         for case in range(args.cases):
             kind, raw, detail = mutate(rng)
@@ -205,6 +486,8 @@ def main_survey() -> int:
             elif message and kind not in examples:
                 examples[kind] = message
             shutil.rmtree(folder)
+        for name in families:
+            run_family(name, root, table, unexpected, examples, limit=args.limit)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     outcomes = [
