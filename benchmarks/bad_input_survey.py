@@ -195,7 +195,7 @@ TINY = {
 }
 
 
-def _scenario(**changes) -> bytes:
+def _scenario_file(**changes) -> bytes:
     data = copy.deepcopy(TINY)
     for key, value in changes.items():
         if isinstance(value, dict) and isinstance(data.get(key), dict):
@@ -233,43 +233,49 @@ def recording_cases() -> list[FileCase]:
             "1e6 rows at 10 kHz (csv) into 0.2 s",
             {
                 "m.csv": _trace_csv(10**6, 1e4),
-                "scenario.yaml": _scenario(motion=_replay("m.csv", time_offset_s=50.0)),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv", time_offset_s=50.0)),
             },
         ),
         (
             "1e6 rows (.par, TR 0.1 ms) into 0.2 s",
             {
                 "m.par": par.getvalue().encode(),
-                "scenario.yaml": _scenario(motion=_replay("m.par", sample_period_s=1e-4)),
+                "scenario.yaml": _scenario_file(motion=_replay("m.par", sample_period_s=1e-4)),
             },
         ),
         (
             "2 rows",
-            {"m.csv": _trace_csv(2, 10.0), "scenario.yaml": _scenario(motion=_replay("m.csv"))},
+            {
+                "m.csv": _trace_csv(2, 10.0),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv")),
+            },
         ),
         (
             "1 row",
-            {"m.csv": _trace_csv(1, 10.0), "scenario.yaml": _scenario(motion=_replay("m.csv"))},
+            {
+                "m.csv": _trace_csv(1, 10.0),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv")),
+            },
         ),
         (
             "time_offset_s past the end (warns)",
             {
                 "m.csv": _trace_csv(100, 100.0),
-                "scenario.yaml": _scenario(motion=_replay("m.csv", time_offset_s=5.0)),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv", time_offset_s=5.0)),
             },
         ),
         (
             "a column twice",
             {
                 "m.csv": _trace_csv(100, 100.0, extra=",tx_mm"),
-                "scenario.yaml": _scenario(motion=_replay("m.csv")),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv")),
             },
         ),
         (
             "radian columns of 30 rad",
             {
                 "m.csv": rad,
-                "scenario.yaml": _scenario(
+                "scenario.yaml": _scenario_file(
                     motion=_replay("m.csv", format="csv", columns={**cols, "angle_unit": "rad"})
                 ),
             },
@@ -278,7 +284,7 @@ def recording_cases() -> list[FileCase]:
             "time going back at row 400000 of 1e6",
             {
                 "m.csv": _trace_csv(10**6, 1e4).replace(b"\n40.000000,", b"\n39.000000,", 1),
-                "scenario.yaml": _scenario(motion=_replay("m.csv")),
+                "scenario.yaml": _scenario_file(motion=_replay("m.csv")),
             },
         ),
     ]
@@ -307,7 +313,7 @@ class Plain:
 def _plugin(source: str, kind: str) -> dict[str, bytes]:
     return {
         f"{kind.split(':')[0]}.py": source.encode(),
-        "scenario.yaml": _scenario(estimators=["none", kind]),
+        "scenario.yaml": _scenario_file(estimators=["none", kind]),
     }
 
 
@@ -368,7 +374,7 @@ def silent_wrong_cases() -> list[FileCase]:
         (
             "points collinear within 1e-3 mm",
             {
-                "scenario.yaml": _scenario(
+                "scenario.yaml": _scenario_file(
                     tracker={"points_mm": line, "vectors": []}, estimators=["static"]
                 )
             },
@@ -376,7 +382,7 @@ def silent_wrong_cases() -> list[FileCase]:
         (
             "points collinear within 1e-9 mm",
             {
-                "scenario.yaml": _scenario(
+                "scenario.yaml": _scenario_file(
                     tracker={
                         "points_mm": [[p[0], p[1] * 1e-6, p[2] * 1e-6] for p in line],
                         "vectors": [],
@@ -385,26 +391,33 @@ def silent_wrong_cases() -> list[FileCase]:
                 )
             },
         ),
-        ("noise_sigma: 1e300", {"scenario.yaml": _scenario(acquisition={"noise_sigma": 1e300})}),
-        ("snr: 1e-300", {"scenario.yaml": _scenario(acquisition={"snr": 1e-300})}),
+        (
+            "noise_sigma: 1e300",
+            {"scenario.yaml": _scenario_file(acquisition={"noise_sigma": 1e300})},
+        ),
+        ("snr: 1e-300", {"scenario.yaml": _scenario_file(acquisition={"snr": 1e-300})}),
         (
             "n_spokes: 0100 (read as 100)",
-            {"scenario.yaml": _scenario().replace(b"n_spokes: 40", b"n_spokes: 0100")},
+            {"scenario.yaml": _scenario_file().replace(b"n_spokes: 40", b"n_spokes: 0100")},
         ),
         (
             "hankel window 60 on 40 spokes",
-            {"scenario.yaml": _scenario(estimators=[{"kind": "hankel", "params": {"window": 60}}])},
+            {
+                "scenario.yaml": _scenario_file(
+                    estimators=[{"kind": "hankel", "params": {"window": 60}}]
+                )
+            },
         ),
         (
             "snr with the 3D acr phantom",
-            {"scenario.yaml": _scenario(phantom="acr", acquisition={"snr": 20.0})},
+            {"scenario.yaml": _scenario_file(phantom="acr", acquisition={"snr": 20.0})},
         ),
         (
             "a zero-intensity phantom",
             {
                 "dark.yaml": b"name: dark\nshapes:\n"
                 b"  - {type: disk, radius_mm: 90.0, intensity: 0.0}\n",
-                "scenario.yaml": _scenario(phantom="dark.yaml"),
+                "scenario.yaml": _scenario_file(phantom="dark.yaml"),
             },
         ),
     ]

@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.so3 import relative_angles_deg
 
-__all__ = ["speeds", "smoothed_poses", "still_mask", "centred_mean"]
+__all__ = ["speeds", "smoothed_poses", "still_mask", "still_from_speeds", "centred_mean"]
 
 
 def centred_mean(x: NDArray[np.float64], width: int) -> NDArray[np.float64]:
@@ -79,11 +79,29 @@ def still_mask(
 ) -> NDArray[np.bool_]:
     """True where both neighbouring intervals are below the (robust) speed thresholds."""
     t = np.asarray(times_s, dtype=np.float64)
-    still = np.ones(t.size, dtype=bool)
     if t.size < 2:
-        return still
+        return np.ones(t.size, dtype=bool)
     rot, d = smoothed_poses(t, rotations, translations_mm, smooth_s)
     ang, lin = speeds(t, rot, d)
+    return still_from_speeds(
+        ang,
+        lin,
+        still_deg_per_s=still_deg_per_s,
+        still_mm_per_s=still_mm_per_s,
+        noise_factor=noise_factor,
+    )
+
+
+def still_from_speeds(
+    ang: NDArray,
+    lin: NDArray,
+    *,
+    still_deg_per_s: float,
+    still_mm_per_s: float,
+    noise_factor: float = 0.0,
+) -> NDArray[np.bool_]:
+    """:func:`still_mask` from the (smoothed) speeds of each interval, shape (n - 1,)."""
+    still = np.ones(ang.size + 1, dtype=bool)
     ang_max = max(still_deg_per_s, noise_factor * float(np.median(ang)))
     lin_max = max(still_mm_per_s, noise_factor * float(np.median(lin)))
     fast = (ang >= ang_max) | (lin >= lin_max)

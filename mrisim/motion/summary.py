@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.motion.formats import Recording, load_recording, relative_to
 from mrisim.motion.formats.recording import rotation_angles_deg
-from mrisim.motion.stillness import smoothed_poses, speeds, still_mask
+from mrisim.motion.stillness import smoothed_poses, speeds, still_from_speeds
 from mrisim.motion.trace_files import write_trace_csv
 
 __all__ = ["TraceSummary", "summarize", "format_summary", "trace_figure", "write_mrisim_csv"]
@@ -66,17 +66,26 @@ def relative_poses(rec: Recording) -> tuple[NDArray, NDArray]:
     return relative_to(rec.rotations, rec.translations_mm, rec.rotations[0], rec.translations_mm[0])
 
 
-def motion_free(t_s: NDArray, rot: NDArray, d: NDArray) -> NDArray[np.bool_]:
-    """The robust motion-free mask of the summary."""
-    still = still_mask(
-        t_s,
-        rot,
-        d,
-        still_deg_per_s=STILL_DEG_PER_S,
-        still_mm_per_s=STILL_MM_PER_S,
-        smooth_s=SMOOTH_S,
-        noise_factor=NOISE_FACTOR,
-    )
+def smoothed_speeds(t_s: NDArray, rot: NDArray, d: NDArray) -> tuple[NDArray, NDArray]:
+    """Angular (deg/s) and translational (mm/s) speeds of the poses smoothed over SMOOTH_S."""
+    smooth_rot, smooth_d = smoothed_poses(t_s, rot, d, SMOOTH_S)
+    return speeds(t_s, smooth_rot, smooth_d)
+
+
+def motion_free(
+    t_s: NDArray, rot: NDArray, d: NDArray, *, speeds_of: tuple[NDArray, NDArray] | None = None
+) -> NDArray[np.bool_]:
+    """The robust motion-free mask of the summary (``speeds_of``: :func:`smoothed_speeds`)."""
+    still = np.ones(t_s.size, dtype=bool)
+    if t_s.size >= 2:
+        ang, lin = smoothed_speeds(t_s, rot, d) if speeds_of is None else speeds_of
+        still = still_from_speeds(
+            ang,
+            lin,
+            still_deg_per_s=STILL_DEG_PER_S,
+            still_mm_per_s=STILL_MM_PER_S,
+            noise_factor=NOISE_FACTOR,
+        )
     edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
     for a, b in zip(edges[::2], edges[1::2], strict=True):
         if t_s[b - 1] - t_s[a] < MIN_STILL_S - 1e-9:
@@ -91,9 +100,8 @@ def summarize(rec: Recording) -> TraceSummary:
     dt = np.diff(t)
     period = float(np.median(dt))
     gaps = dt[dt > GAP_FACTOR * period]
-    smooth_rot, smooth_d = smoothed_poses(t, rot, d, SMOOTH_S)
-    ang, lin = speeds(t, smooth_rot, smooth_d)
-    mf = motion_free(t, rot, d)
+    ang, lin = smoothed_speeds(t, rot, d)
+    mf = motion_free(t, rot, d, speeds_of=(ang, lin))
     return TraceSummary(
         file=str(rec.path),
         format=rec.format,
