@@ -56,8 +56,9 @@ FEATURES = {
     "label": [None, "custom", "a.b+c-d_1"],
 }
 CASES = [dict(zip(FEATURES, values, strict=True)) for values in AllPairs(list(FEATURES.values()))]
-#: The fast suite's share of the array: cases spread over it.
-FAST = CASES[:: max(len(CASES) // 3, 1)]
+#: The fast suite's share of the array: cases spread over it (not the numba-compiled Hankel
+#: estimators, whose first use compiles for tens of seconds).
+FAST = [c for c in CASES if not c["kind"].startswith("hankel")][::12]
 
 
 def scenario_of(case: dict) -> dict:
