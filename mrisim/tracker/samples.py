@@ -12,6 +12,7 @@ simulator that makes them is :mod:`mrisim.tracker.model`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -23,6 +24,7 @@ __all__ = [
     "TrackerSample",
     "observation_matrix",
     "geometry_problem",
+    "condition_number",
     "default_points_mm",
     "default_vectors",
     "SIGMA_FLOOR",
@@ -79,12 +81,36 @@ def observation_matrix(points_mm: ArrayLike, vectors: ArrayLike) -> NDArray[np.f
 #: Smallest noise sigma an estimator is told (mm for points, the vectors' unit for vectors).
 SIGMA_FLOOR = 1e-6
 
-#: Largest condition number of the column-normalised ``B`` that counts as determining the pose.
-#: The fit ``x = B^+ y`` can amplify a relative error of the samples by up to this factor.
-#: Tracker noise is at least about 1e-4 of the marker spread (0.01 mm over 100 mm, the best
-#: optical trackers), so above 1e4 the pose can be off by the order of itself: points collinear
-#: or coplanar to within a millimetre or less give such geometries. The presets lie below 300.
-MAX_CONDITION = 1e4
+#: Largest condition number of the normalised ``B`` (:func:`condition_number`) that counts as
+#: determining the pose. The fit ``x = B^+ y`` amplifies a relative error of the samples by up
+#: to this factor, and tracker noise is about 1e-3 of the marker spread (0.1 mm over 100 mm):
+#: above 1e3 the pose can be off by the order of itself. Points collinear or coplanar to within
+#: a millimetre give such geometries; the presets and the default are below 4.
+MAX_CONDITION = 1e3
+
+
+def _normalised_singular_values(points_mm: ArrayLike, vectors: ArrayLike) -> NDArray[np.float64]:
+    """Singular values of ``B`` for the points centred on their centroid and divided by their
+    RMS distance from it, and the vectors scaled to unit length."""
+    p = np.asarray(points_mm, dtype=np.float64).reshape(3, -1)
+    v = np.asarray(vectors, dtype=np.float64).reshape(3, -1)
+    q = p - p.mean(axis=1, keepdims=True) if p.shape[1] else p
+    spread = float(np.sqrt(np.mean(np.sum(q**2, axis=0)))) if p.shape[1] else 0.0
+    q = q / spread if spread > 0 else q
+    lengths = np.linalg.norm(v, axis=0)
+    u = v / np.where(lengths > 0, lengths, 1.0)
+    return np.linalg.svd(observation_matrix(q, u), compute_uv=False)
+
+
+def condition_number(points_mm: ArrayLike, vectors: ArrayLike) -> float:
+    """The condition number of ``B`` for the normalised marker geometry; inf if rank deficient.
+
+    The points are taken relative to their centroid and divided by their RMS
+    distance from it, the vectors scaled to unit length, so the number
+    depends on the shape of the geometry only, not on where it sits or its size.
+    """
+    singular = _normalised_singular_values(points_mm, vectors)
+    return float(singular[0] / singular[-1]) if singular[-1] > singular[0] * 1e-12 else math.inf
 
 
 def _affine_rank(points: NDArray[np.float64]) -> int:
@@ -101,29 +127,25 @@ def geometry_problem(points_mm: ArrayLike, vectors: ArrayLike) -> str | None:
 
     The observation model ``y = B x`` is linear in the 12 entries of ``[vec(R);
     d]``, so it determines the pose only if ``B`` has rank 12, and usefully only
-    if its column-normalised condition number is below :data:`MAX_CONDITION`
-    (above it the fit amplifies the tracker noise beyond use).
+    if its normalised condition number (:func:`condition_number`) is at most
+    :data:`MAX_CONDITION` (above it the fit amplifies the tracker noise beyond use).
     """
     p = np.asarray(points_mm, dtype=np.float64).reshape(3, -1)
     v = np.asarray(vectors, dtype=np.float64).reshape(3, -1)
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
         return "a point or vector coordinate is not a finite number"
-    b = observation_matrix(p, v)
-    if b.shape[0] == 0:
+    if p.shape[1] + v.shape[1] == 0:
         return "there are no marker points and no orientation vectors"
-    norms = np.linalg.norm(b, axis=0)
-    if np.any(norms == 0):
-        rank = int(np.linalg.matrix_rank(b))
-    else:
-        singular = np.linalg.svd(b / norms, compute_uv=False)
-        rank = int(np.sum(singular > singular[0] * 1e-12))
-        if rank == 12 and singular[0] / singular[-1] > MAX_CONDITION:
-            return (
-                f"the fit is ill-conditioned (condition number {singular[0] / singular[-1]:.2g} "
-                f"> {MAX_CONDITION:.0e}): the points are nearly collinear or coplanar, so the "
-                "fit would amplify the tracker noise into errors as large as the pose itself; "
-                "spread the points in 3D by more than a few millimetres"
-            )
+    cond = condition_number(p, v)
+    if math.isfinite(cond) and cond > MAX_CONDITION:
+        return (
+            f"the fit is ill-conditioned (condition number {cond:.2g} > {MAX_CONDITION:.0e}): "
+            "the points are nearly collinear or coplanar, so the fit would amplify the "
+            "tracker noise into errors as large as the pose itself; spread the points in 3D "
+            "by more than a millimetre or two"
+        )
+    singular = _normalised_singular_values(p, v)
+    rank = 12 if math.isfinite(cond) else int(np.sum(singular > singular[0] * 1e-12))
     if rank == 12:
         return None
     spread = ["all at one place", "collinear", "coplanar", "spread in 3D"][_affine_rank(p)]
