@@ -104,13 +104,8 @@ def write_ismrmrd(
     ordering: str,
     label: str,
 ) -> None:
-    """Write one acquisition per spoke to ``path`` (see the module docstring).
-
-    ``kspace`` is (n_spokes, n_read), or (n_coils, n_spokes, n_read) with
-    receive coils: each acquisition then holds one channel per coil.
-    """
-    channels = kspace if kspace.ndim == 3 else kspace[None]
-    _, n_spokes, n_read = channels.shape
+    """Write one acquisition per spoke to ``path`` (see the module docstring)."""
+    n_spokes, n_read = kspace.shape
     d_mm = fov_mm / n
     dset = ismrmrd.Dataset(str(path), "dataset", create_if_needed=True)
     try:
@@ -122,7 +117,7 @@ def write_ismrmrd(
         for s in range(n_spokes):
             traj = np.column_stack([kx[s], ky[s]]) * d_mm
             acq = ismrmrd.Acquisition.from_array(
-                channels[:, s].astype(np.complex64), traj.astype(np.float32)
+                kspace[s].astype(np.complex64)[None, :], traj.astype(np.float32)
             )
             acq.version = 1
             acq.center_sample = n_read // 2
