@@ -201,8 +201,8 @@ class LineNumbers(Sequence[int]):
     line of one row, and only then are the lines counted.
     """
 
-    def __init__(self, text: str, *, skip_prefixes: tuple[str, ...], skip_first: bool) -> None:
-        self._text = text
+    def __init__(self, path: Path, *, skip_prefixes: tuple[str, ...], skip_first: bool) -> None:
+        self._path = Path(path)
         self._skip = skip_prefixes
         self._skip_first = skip_first
         self._lines: list[int] | None = None
@@ -211,7 +211,9 @@ class LineNumbers(Sequence[int]):
         if self._lines is None:
             numbered = [
                 i
-                for i, ln in enumerate(self._text.splitlines(), start=1)
+                for i, ln in enumerate(
+                    self._path.read_text(encoding="utf-8-sig").splitlines(), start=1
+                )
                 if ln.strip() and not (self._skip and ln.strip().startswith(self._skip))
             ]
             self._lines = numbered[1:] if self._skip_first else numbered
@@ -234,13 +236,16 @@ def _large_text(path: Path) -> str | None:
         return None  # the line-by-line reader words the error
 
 
-def _parse(body: str, **options) -> np.ndarray | None:
-    """``body`` as a float array by pandas' C parser; None if any cell is not a finite number."""
+def _parse(source: str | Path, **options) -> np.ndarray | None:
+    """A text, or a file, as a float array by pandas' C parser; None if any cell is not a
+    finite number (or the parser fails)."""
     import pandas as pd  # slow to import; only large files need it
 
+    if isinstance(source, str):
+        source = io.StringIO(source)
     try:
-        frame = pd.read_csv(io.StringIO(body), header=None, dtype=np.float64, engine="c", **options)
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        frame = pd.read_csv(source, header=None, dtype=np.float64, engine="c", **options)
+    except (ValueError, OSError, pd.errors.ParserError, pd.errors.EmptyDataError):
         return None
     data = frame.to_numpy(dtype=np.float64)
     if data.ndim != 2 or data.shape[0] == 0 or not np.all(np.isfinite(data)):
@@ -273,24 +278,20 @@ def fast_numeric_rows(
     data = _parse(body, sep=r"\s+", quoting=csv.QUOTE_NONE)
     if data is None or data.shape[1] not in ncols:
         return None
-    return data, LineNumbers(text, skip_prefixes=skip_prefixes, skip_first=False)
+    return data, LineNumbers(path, skip_prefixes=skip_prefixes, skip_first=False)
 
 
 def fast_columns(
     path: Path, names: list[str], *, delimiter: str | None, where: str
 ) -> tuple[NDArray[np.float64], LineNumbers] | None:
-    """What :func:`columns_of` returns for a delimited file, in one parse; None: line by line."""
-    text = _large_text(path)
-    if text is None:
+    """What :func:`columns_of` returns for a delimited file, in one parse; None: line by line.
+
+    Only the header is read here; pandas reads the rest of the file itself.
+    """
+    found = _large_header(path)
+    if found is None:
         return None
-    start = 0
-    while start < len(text):
-        end = text.find("\n", start)
-        end = len(text) if end < 0 else end
-        if text[start:end].strip():
-            break
-        start = end + 1
-    header_line, body = text[start:end], text[end + 1 :]
+    header_line, n_before = found
     if delimiter is None:
         delimiter = "\t" if "\t" in header_line else ","
     header = [name.strip() for name in next(csv.reader([header_line], delimiter=delimiter))]
@@ -299,11 +300,33 @@ def fast_columns(
     check_unique_columns(header, names, path=path, where=where)
     idx = [header.index(c) for c in names]
     order = sorted(set(idx))
-    data = _parse(body, sep=delimiter, skipinitialspace=True, usecols=order)
+    data = _parse(
+        Path(path),
+        sep=delimiter,
+        skipinitialspace=True,
+        usecols=order,
+        skiprows=n_before,
+        encoding="utf-8-sig",
+    )
     if data is None or data.shape[1] != len(order):
         return None
     data = data[:, [order.index(i) for i in idx]]
-    return np.ascontiguousarray(data), LineNumbers(text, skip_prefixes=(), skip_first=True)
+    return np.ascontiguousarray(data), LineNumbers(path, skip_prefixes=(), skip_first=True)
+
+
+def _large_header(path: Path) -> tuple[str, int] | None:
+    """The first non-blank line of a file larger than :data:`FAST_BYTES` and the number of
+    lines up to and including it; None for a small or unreadable file."""
+    try:
+        if Path(path).stat().st_size <= FAST_BYTES:
+            return None
+        with Path(path).open(encoding="utf-8-sig") as fh:
+            for count, line in enumerate(fh, start=1):
+                if line.strip():
+                    return line.rstrip("\r\n"), count
+    except (OSError, UnicodeDecodeError):
+        return None  # the line-by-line reader words the error
+    return None
 
 
 def named_columns(
