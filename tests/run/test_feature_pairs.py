@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -249,9 +250,12 @@ def test_a_plugin_that_closes_stdout_still_gets_its_results_written(tmp_path, ca
     path.write_text(yaml.safe_dump(data))
     out = tmp_path / "out"
     saved = sys.stdout
+    sys.stdout = open(os.dup(1), "w")  # noqa: SIM115 - the plug-in closes it, not pytest's
     try:
         code = main(["run", str(path), "--out", str(out), "--no-progress"])
     finally:
+        if not sys.stdout.closed:
+            sys.stdout.close()
         sys.stdout = saved
     assert code == 0
     assert (out / "results.h5").is_file()
