@@ -259,7 +259,7 @@ def test_a_plugin_that_closes_stdout_still_gets_its_results_written(tmp_path, ca
         sys.stdout = saved
     assert code == 0
     assert (out / "results.h5").is_file()
-    assert "Plain" in capfd.readouterr().out
+    assert "plain" in capfd.readouterr().out  # labelled by its name attribute
 
 
 def test_a_pose_beyond_any_bore_is_refused_like_a_non_finite_one():
