@@ -10,14 +10,22 @@ Exit status:
 - 2: bad input (a malformed scenario, an unknown estimator, a missing file,
   an impossible value, an output location mrisim may not write): one line to
   stderr, nothing written;
-- 130: interrupted (Ctrl-C): one line, nothing half-written.
+- 130 / 143: interrupted by SIGINT (Ctrl-C) / SIGTERM, handled alike at every
+  stage: one line, the temporary output removed, an earlier output left as it
+  was, a sweep's worker processes ended.
+
+Run as a program (the ``mrisim`` script, ``python -m mrisim.cli``), the
+process ends once its results are written and reported, even if a plug-in
+left a thread running.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,7 +37,7 @@ __all__ = ["main"]
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130; SIGTERM gives 128 + 15 = 143
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -100,6 +108,7 @@ def _experiment_options(sub: argparse.ArgumentParser, file_help: str) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from mrisim.output import output_lock
     from mrisim.run.builder import check_scenario, load_scenario, run_scenario
     from mrisim.run.folder import write_run
     from mrisim.run.metrics import metrics_table
@@ -107,8 +116,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
     check_scenario(scenario, output_dir=out)
-    run = run_scenario(scenario, progress=not args.no_progress)
-    write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
+    with output_lock(out, where="--out" if args.out is not None else str(out)):
+        run = run_scenario(scenario, progress=not args.no_progress)
+        write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
     print(metrics_table({k: v.metrics for k, v in run.estimators.items()}))
     if run.noise_floor is not None:
         print(
@@ -232,18 +242,24 @@ def _cmd_trace(args: argparse.Namespace) -> int:
         trace_figure,
         write_mrisim_csv,
     )
-    from mrisim.output import check_writable_file
+    from mrisim.output import atomic_output_file, check_output_file
 
     if args.format is not None and args.format not in FORMATS:
         raise MrisimInputError(f"--format: {args.format!r}; allowed: {', '.join(FORMATS)}")
+    outputs = {  # checked by the one output rule before the recording is read
+        option: check_output_file(path, where=option, suffixes=(suffix,), inputs=(args.file,))
+        for option, path, suffix in (
+            ("--plot", args.plot, ".png"),
+            ("--to-csv", args.to_csv, ".csv"),
+        )
+        if path is not None
+    }
     rec = load_for_trace(args.file, format=args.format, sample_period_s=args.sample_period_s)
-    plot = check_writable_file(args.plot, where="--plot") if args.plot else None
-    csv_out = check_writable_file(args.to_csv, where="--to-csv") if args.to_csv else None
     summary = summarize(rec)
-    if plot is not None:
-        trace_figure(rec, plot)
-    if csv_out is not None:
-        write_mrisim_csv(rec, csv_out)
+    writers = {"--plot": trace_figure, "--to-csv": write_mrisim_csv}
+    for option, path in outputs.items():
+        with atomic_output_file(path, where=option) as tmp:
+            writers[option](rec, tmp)
     print(json.dumps(summary.to_json()) if args.json else format_summary(summary))
     return 0
 
@@ -276,9 +292,24 @@ def _single_threaded_blas() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mrisim`` console script; returns the exit status."""
+    """Entry point of the ``mrisim`` console script; returns the exit status.
+
+    With ``argv`` None (the program itself, not a call from Python), the
+    process ends right after the status is known, without waiting for threads
+    a plug-in left running (:func:`_end_process`).
+    """
+    from mrisim.output import interrupts_raised
+
     _single_threaded_blas()
     args = _parser().parse_args(argv)
+    with interrupts_raised():
+        status = _dispatch(args)
+    if argv is None:
+        _end_process(status)
+    return status
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     commands = {
         "run": _cmd_run,
         "validate": _cmd_validate,
@@ -300,9 +331,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        print("mrisim: interrupted; nothing half-written was left", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        by = "" if signum == signal.SIGINT else f" ({signal.Signals(signum).name})"
+        print(f"mrisim: interrupted{by}; nothing half-written was left", file=sys.stderr)
+        return 128 + signum
     except Exception as exc:
         if args.debug:
             raise
@@ -312,6 +345,24 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED
+
+
+def _end_process(status: int) -> None:
+    """End the program with ``status`` even if non-daemon threads are left.
+
+    A plug-in estimator may start a thread and never stop it; Python would
+    wait for it at exit, forever, after the results were written. With only
+    the main thread left this returns and Python exits as usual.
+    """
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
+    if not any(t.is_alive() for t in others):
+        return
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(status)
 
 
 def _one_line(exc: BaseException) -> str:

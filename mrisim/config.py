@@ -63,13 +63,18 @@ class StrictModel(BaseModel):
 # --------------------------------------------------------------------------- grid values
 
 
+#: The most values one grid key may expand to (a range of 10**9 seeds would not fit in memory).
+MAX_GRID_VALUES = 100_000
+
+
 def expand_values(values: Any) -> Any:
     """The grid-value syntax of sweeps and studies, expanded to a list.
 
     A list stays as it is; ``{range: [start, stop(, step)]}`` (integers, stop
     excluded), ``{linspace: [start, stop, n]}`` and ``{logspace: [start_exp,
     stop_exp, n]}`` become lists (floats rounded to 12 significant digits, so
-    that ``1e-08`` reads back as written). Anything else is returned unchanged
+    that ``1e-08`` reads back as written), of at most :data:`MAX_GRID_VALUES`
+    values (counted before any is made). Anything else is returned unchanged
     for the model to reject.
     """
     if not isinstance(values, dict):
@@ -87,14 +92,21 @@ def expand_values(values: Any) -> Any:
         ints = all(isinstance(a, int) and not isinstance(a, bool) for a in args)
         if not ints or not 2 <= len(args) <= 3 or (len(args) == 3 and args[2] == 0):
             raise ValueError("range: [start, stop(, step)] of integers, step not 0 (stop excluded)")
+        _check_count(kind, len(range(*args)))
         return list(range(*args))
     n = args[2] if len(args) == 3 else None
     if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
         raise ValueError(f"{kind}: [start, stop, n] with an integer n >= 1")
+    _check_count(kind, n)
     if not all(isinstance(a, int | float) and not isinstance(a, bool) for a in args[:2]):
         raise ValueError(f"{kind}: start and stop must be numbers")
     grid = np.logspace if kind == "logspace" else np.linspace
     return [float(f"{v:.12g}") for v in grid(float(args[0]), float(args[1]), n)]
+
+
+def _check_count(kind: str, n: int) -> None:
+    if n > MAX_GRID_VALUES:
+        raise ValueError(f"{kind}: {n} values; at most {MAX_GRID_VALUES} per grid key")
 
 
 #: A non-empty list of values, written as a list or in the :func:`expand_values` syntax.

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Hashable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any, TypeVar
@@ -60,6 +63,13 @@ def parallel_map(
     and deadlock in its first plan. An exception in a job propagates (the
     remaining jobs are cancelled); a caller that wants one job's failure to
     cost only that job catches it inside ``fn``.
+
+    Local workers end with this process: when it raises (an interrupt
+    included) they are terminated before the exception goes on, and each
+    worker watches its parent and exits as soon as the parent is gone
+    (:func:`_watch_parent`), so a SIGKILL of the parent leaves none behind.
+    Workers ignore SIGINT: Ctrl-C reaches the whole process group, and the
+    parent alone answers it (one line, not a traceback per worker).
     """
     bar = tqdm(total=len(jobs), desc=desc, unit="job", disable=not progress)
     try:
@@ -93,12 +103,41 @@ def _dispatch(
             yield key, fn(*args)
         return
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n_workers, mp_context=context) as pool:
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(
+        max_workers=n_workers,
+        mp_context=context,
+        initializer=_watch_parent,
+        initargs=(os.getpid(),),
+    )
+    try:
         futures = {pool.submit(fn, *args): key for key, args in jobs}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for worker in set(multiprocessing.active_children()) - before:
+            worker.terminate()  # a running job is not waited for
+        raise
+    pool.shutdown(wait=True)
+
+
+#: Seconds between a worker's looks at its parent.
+PARENT_POLL_S = 0.25
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """A worker's initializer: ignore SIGINT, and exit as soon as the parent is gone.
+
+    A daemon thread compares :func:`os.getppid` with the parent's pid (an
+    orphan is handed to another process); the parent's death by any signal,
+    SIGKILL included, ends the worker within :data:`PARENT_POLL_S`.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="mrisim-watch-parent", daemon=True).start()

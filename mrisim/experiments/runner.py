@@ -21,6 +21,7 @@ worker function, which rows, which files (:class:`Experiment`).
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from collections.abc import Callable, Generator, Hashable, Sequence
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
 from mrisim.experiments.parallel import parallel_map, worker_count
-from mrisim.output import atomic_output_dir, check_output_dir
+from mrisim.output import atomic_output_dir, check_output_dir, output_lock
 
 __all__ = [
     "Batch",
@@ -317,26 +318,37 @@ def run_experiment(
         folder = check_output_dir(folder, where=where)  # before anything is run
     ctx = RunContext(folder, where, scheduler, workers, progress, t_start)
     experiment.check_output(ctx)
+    with (
+        output_lock(folder, where=where) if experiment.atomic else contextlib.nullcontext()
+    ):  # one process at a time (a sweep locks its table itself)
+        return _run_checked(experiment, ctx)
+
+
+def _run_checked(experiment: Experiment, ctx: RunContext) -> Any:
+    """Steps 3 to 5 of :func:`run_experiment`, the output checked (and locked)."""
+    folder, where = ctx.out, ctx.where
+    scheduler, workers, progress = ctx.scheduler, ctx.workers, ctx.progress
     stages = experiment.batches(ctx)
-    results: Results | None = None
-    while True:
-        try:
-            batch = stages.send(results) if results is not None else next(stages)
-        except StopIteration:
-            break
-        results = {}
-        ctx.n_jobs.append(len(batch.jobs))
-        for key, value in parallel_map(
-            batch.fn,
-            batch.jobs,
-            scheduler=scheduler,
-            workers=workers,
-            progress=progress,
-            desc=batch.desc,
-        ):
-            if batch.on_result is not None:
-                batch.on_result(key, value)
-            results[key] = value
+    with contextlib.closing(stages):  # an exception ends the stages (a sweep's lock) at once
+        results: Results | None = None
+        while True:
+            try:
+                batch = stages.send(results) if results is not None else next(stages)
+            except StopIteration:
+                break
+            results = {}
+            ctx.n_jobs.append(len(batch.jobs))
+            for key, value in parallel_map(
+                batch.fn,
+                batch.jobs,
+                scheduler=scheduler,
+                workers=workers,
+                progress=progress,
+                desc=batch.desc,
+            ):
+                if batch.on_result is not None:
+                    batch.on_result(key, value)
+                results[key] = value
     rows = experiment.rows()
     if experiment.atomic:
         with atomic_output_dir(folder, kind=experiment.kind, where=where) as tmp:

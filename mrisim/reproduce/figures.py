@@ -25,7 +25,7 @@ from mrisim.experiments.robustness import load_robustness, run_robustness
 from mrisim.experiments.statistics import summarise_seed_table
 from mrisim.experiments.study import load_study, run_study
 from mrisim.experiments.sweep import load_sweep, run_sweep
-from mrisim.output import check_output_dir, check_writable_file, record_file, run_output_dir
+from mrisim.output import check_output_dir, check_output_file, record_file, run_output_dir
 from mrisim.reproduce.readme import check_report_writable, write_results_readme
 from mrisim.run.builder import check_scenario, load_scenario, run_scenario
 from mrisim.run.folder import write_json, write_run
@@ -83,7 +83,12 @@ def regenerate(
             out = run_output_dir(spec.name, results_dir=results_dir)
             check_output_dir(out, where=f"{spec.source}: output")
     for spec in sweeps:
-        check_writable_file(spec.output_path(), where=f"sweep {spec.name}: output")
+        check_output_file(
+            spec.output_path(),
+            where=f"sweep {spec.name}: output",
+            suffixes=(".csv",),
+            make_folder=True,
+        )
     check_report_writable(results_dir)
 
     for scenario in scenarios:

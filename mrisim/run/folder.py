@@ -51,7 +51,7 @@ import numpy as np
 
 from mrisim.config import parse_yaml
 from mrisim.geometry.grid import pixel_centres_mm, pixel_size_mm
-from mrisim.output import atomic_output_dir
+from mrisim.output import atomic_output_dir, deferred_interrupts
 from mrisim.run.figures import comparison_figure, pose_figure
 from mrisim.run.hybrid import HybridResult
 from mrisim.run.simulation import RunInfo, RunInputs, RunResult
@@ -315,7 +315,8 @@ def write_run(
     ``ismrmrd/NAME.h5`` and ``ismrmrd/gold.h5``; with ``nifti`` (or
     ``output.nifti``) ``nifti/NAME.nii.gz`` and ``nifti/gold.nii.gz`` with
     their complex twins (:mod:`mrisim.export`). The folder appears complete or
-    not at all, and only where :func:`mrisim.output.check_output_dir` allows;
+    not at all, and only where :func:`mrisim.output.check_output_dir` allows
+    (a SIGINT or SIGTERM during the HDF5 writes is delivered once they end);
     failed estimators are in ``metrics.json`` (``{"error": ...}``) and
     ``results.h5``, not in the figures or exports. With slice physics the
     comparison figure adds zoomed rows of the slice-thickness ramps and
@@ -336,13 +337,14 @@ def write_run(
     }
     floor = run.noise_floor
     with atomic_output_dir(out_dir, kind="run") as tmp:
-        write_results_h5(tmp / "results.h5", run)
-        write_exports(
-            run,
-            tmp,
-            ismrmrd=ismrmrd or inputs.info.ismrmrd,
-            nifti=nifti or inputs.info.nifti,
-        )
+        with deferred_interrupts():  # h5py would swallow a Ctrl-C raised inside it
+            write_results_h5(tmp / "results.h5", run)
+            write_exports(
+                run,
+                tmp,
+                ismrmrd=ismrmrd or inputs.info.ismrmrd,
+                nifti=nifti or inputs.info.nifti,
+            )
         write_json(tmp / "metrics.json", run.metrics_json())
         comparison_figure(
             tmp / "comparison.png",

@@ -183,7 +183,7 @@ def test_out_chooses_the_table_and_a_foreign_file_is_left_alone(sweep_file, tmp_
     mine = tmp_path / "mine.csv"
     mine.write_text("a,b\n1,2\n")
     assert main(["sweep", str(sweep_file), "--out", str(mine), "--no-progress"]) == 2
-    assert "is not this sweep's table" in capsys.readouterr().err
+    assert "exists and mrisim did not write it" in capsys.readouterr().err
     assert mine.read_text() == "a,b\n1,2\n"
     chosen = tmp_path / "elsewhere" / "t.csv"
     assert main(["sweep", str(sweep_file), "--out", str(chosen), "--no-progress"]) == 0

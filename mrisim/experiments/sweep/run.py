@@ -24,14 +24,24 @@ point's rows in one write. A rerun keeps the rows of points whose hash still
 matches and runs the rest: a changed base scenario, trace file or mrisim
 version reruns the points it changes; a failed point is run again; a torn or
 malformed row (an interrupted write) is dropped and its point rerun. Rows of
-points not in the current grid are kept. A table mrisim did not write (other
-columns) is never touched.
+points not in the current grid are kept. A point is one set of grid values: a
+value repeated in the grid is one point, and a row repeated in the table (two
+processes before the lock) is kept once. An estimator whose metrics are not
+finite (an empty image, a zero gold standard) is done: its row holds the
+values and, in ``error``, :data:`NOT_FINITE` with the reason; it is not rerun.
+
+The table is mrisim's by its record (:func:`mrisim.output.record_file`), not by
+its header: a file mrisim did not write is never touched, whatever its
+columns (:func:`mrisim.output.check_output_file`). One process at a time
+writes a table (:func:`mrisim.output.output_lock`); a second is refused in one
+line before it runs anything.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import tempfile
 import time
@@ -54,7 +64,7 @@ from mrisim.experiments.sweep.spec import (
     point_hash,
     point_scenario,
 )
-from mrisim.output import check_writable_file, record_file
+from mrisim.output import check_output_file, output_lock, record_file
 from mrisim.run.builder import check_scenario
 from mrisim.run.metrics import HYBRID_COLUMNS, METRIC_COLUMNS
 
@@ -68,8 +78,12 @@ __all__ = [
     "TABLE_COLUMNS",
     "HYBRID_TABLE_COLUMNS",
     "NOISE_FLOOR_COLUMN",
+    "NOT_FINITE",
     "table_columns",
 ]
+
+#: How the ``error`` column of a done row with non-finite metrics begins (not a failure).
+NOT_FINITE = "metrics not finite"
 
 #: Columns of a sweep table after the grid keys.
 TABLE_COLUMNS = ("estimator", *METRIC_COLUMNS, "error", "point_hash")
@@ -144,8 +158,34 @@ def point_rows(point: dict[str, Any], digest: str, result: PointResult) -> list[
     for label in result.labels:
         metrics = result.metrics.get(label, {})
         error = "" if label in result.metrics else result.failures[label]
-        rows.append(SweepRow(point, label, metrics, result.noise_floor_nrmse, error, digest))
+        rows.append(
+            SweepRow(
+                point,
+                label,
+                metrics,
+                result.noise_floor_nrmse,
+                error or _not_finite(metrics),
+                digest,
+            )
+        )
     return rows
+
+
+def _not_finite(metrics: dict[str, Any]) -> str:
+    """ "" if every metric is a finite number, else :data:`NOT_FINITE` and which ones are not."""
+    bad = [
+        f"{name} {value}"
+        for name, value in metrics.items()
+        if not (isinstance(value, int | float) and math.isfinite(value))
+    ]
+    if not bad:
+        return ""
+    return f"{NOT_FINITE} ({', '.join(bad)}): recorded as done, not rerun"
+
+
+def _failed(row: dict[str, str]) -> bool:
+    """Whether a table row records a failure (to run again), not a done point."""
+    return bool(row["error"]) and not row["error"].startswith(NOT_FINITE)
 
 
 @dataclass(frozen=True)
@@ -233,12 +273,16 @@ class SweepOutcome:
     failures : list of str
         One line per failed point or estimator (recorded in the table's
         ``error`` column; they are run again next time).
+    not_finite : list of str
+        One line per estimator of a point run now whose metrics are not
+        finite (done: recorded with the reason, not run again).
     """
 
     path: Path
     n_run: int
     n_skipped: int
     failures: list[str] = field(default_factory=list)
+    not_finite: list[str] = field(default_factory=list)
 
 
 def _cell(value: Any) -> str:
@@ -303,6 +347,7 @@ class SweepExperiment:
         self.keys = list(spec.grid)
         self.columns = [*self.keys, *table_columns(self.scenarios)]
         self.failures: list[str] = []
+        self.not_finite: list[str] = []
         self.n_todo = 0
 
     @classmethod
@@ -336,16 +381,36 @@ class SweepExperiment:
         return out, "--out"
 
     def check_output(self, ctx: RunContext) -> None:
-        """The table must be writable, and this sweep's table if it exists."""
+        """The table: new or mrisim's (by its record), a ``.csv``, not an input; this sweep's."""
         if self.table is None:
             self.table = ctx.out / self.spec.output_path().name
-        self.table = check_writable_file(self.table, where=ctx.where)
-        self.state = read_table(self.table, self.keys, tuple(self.columns[len(self.keys) :]))
+        self.table = check_output_file(
+            self.table, where=ctx.where, suffixes=(".csv",), inputs=self.inputs, make_folder=True
+        )
+        self.state = self._read()
+
+    @property
+    def inputs(self) -> list[Path]:
+        """The files the sweep reads (its base scenario, the files its points read)."""
+        files = {(self.spec.base_dir or Path.cwd()) / self.spec.scenario}
+        for scenario in self.scenarios:
+            files.update(Path(p) for p in scenario.input_files().values())
+        return sorted(files)
+
+    def _read(self) -> TableState:
+        assert self.table is not None
+        return read_table(self.table, self.keys, tuple(self.columns[len(self.keys) :]))
 
     def batches(self, ctx: RunContext) -> Generator[Batch, Results, None]:
-        """The points the table lacks, appended to it as they finish."""
+        """The points the table lacks, appended to it as they finish (the table locked)."""
         assert self.table is not None
-        keys, state = self.keys, self.state
+        with output_lock(self.table, where=ctx.where):
+            yield from self._batches()
+
+    def _batches(self) -> Generator[Batch, Results, None]:
+        assert self.table is not None
+        keys = self.keys
+        state = self._read()  # again, now that no other process writes it
         digests = [point_hash(s) for s in self.scenarios]
         wanted = {
             tuple(_cell(p[k]) for k in keys): d for p, d in zip(self.points, digests, strict=True)
@@ -361,29 +426,38 @@ class SweepExperiment:
             d
             for d, rows in rows_by_hash.items()
             if d in expected
-            and not any(r["error"] for r in rows)
-            and sorted(r["estimator"] for r in rows) == sorted(expected[d])
+            and not any(_failed(r) for r in rows)
+            and {r["estimator"] for r in rows} == expected[d]
         }
         if self.fresh:
             done = set()
-        kept = [
-            r
-            for r in state.rows
-            if r["point_hash"] in done or tuple(r[k] for k in keys) not in wanted
-        ]
+        kept, seen = [], set()
+        for r in state.rows:
+            identity = (r["point_hash"], r["estimator"], *(r[k] for k in keys))
+            if identity in seen:
+                continue  # the same point's row twice: one point, one row
+            if r["point_hash"] in done or tuple(r[k] for k in keys) not in wanted:
+                kept.append(r)
+                seen.add(identity)
         todo = [
             (i, (s.model_dump(mode="json"), str(s.base_dir), s.source))
             for i, (s, d) in enumerate(zip(self.scenarios, digests, strict=True))
             if d not in done
         ]
         self.n_todo = len(todo)
+        record_file(self.table)  # before its first line: an interrupted table is still mrisim's
         if len(kept) != len(state.rows) or state.dropped or not state.has_header:
             _rewrite(self.table, kept, self.columns)
 
         def append(index: Hashable, result: PointResult) -> None:
             i = int(index)  # type: ignore[call-overload]
             rows = [r.cells(keys) for r in point_rows(self.points[i], digests[i], result)]
-            self.failures += [r["error"] for r in rows if r["error"]]
+            self.failures += [r["error"] for r in rows if _failed(r)]
+            self.not_finite += [
+                f"point {self.points[i]}, {r['estimator']}: {r['error']}"
+                for r in rows
+                if r["error"] and not _failed(r)
+            ]
             assert self.table is not None
             with self.table.open("a", encoding="utf-8", newline="") as f:
                 f.write(_csv_text(rows, self.columns, header=False))  # one point, one write
@@ -397,15 +471,17 @@ class SweepExperiment:
     def write(self, folder: Path, rows: Sequence[Any], ctx: RunContext) -> SweepOutcome:
         """What was run (the table is complete already)."""
         assert self.table is not None
-        record_file(self.table)
         n_points = len(self.points)
-        return SweepOutcome(self.table, self.n_todo, n_points - self.n_todo, self.failures)
+        return SweepOutcome(
+            self.table, self.n_todo, n_points - self.n_todo, self.failures, self.not_finite
+        )
 
     def closing_line(self, rows: Sequence[Any], result: SweepOutcome, ctx: RunContext) -> str:
         """Points run, skipped and failed."""
+        not_finite = f", {len(result.not_finite)} with metrics not finite" * bool(result.not_finite)
         return (
             f"{result.n_run} points run, {result.n_skipped} already done, "
-            f"{len(result.failures)} failed ({ctx.where_run(result.n_run)})"
+            f"{len(result.failures)} failed{not_finite} ({ctx.where_run(result.n_run)})"
         )
 
 

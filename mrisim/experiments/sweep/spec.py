@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 from itertools import product
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from mrisim.estimators.registry import label_of
 from mrisim.scenario import Scenario, parse_scenario
 
 __all__ = [
+    "MAX_POINTS",
     "SweepSpec",
     "load_sweep",
     "grid_points",
@@ -56,10 +58,39 @@ def load_sweep(path: str | Path) -> SweepSpec:
     )
 
 
+#: The most points a sweep may have: each is a validated scenario held in memory.
+MAX_POINTS = 100_000
+
+
 def grid_points(grid: dict[str, list[Any]]) -> list[dict[str, Any]]:
-    """Every combination of the grid, in a fixed order (the last key fastest)."""
+    """Every combination of the grid, in a fixed order (the last key fastest).
+
+    A value repeated under one key is one value (its first place counts):
+    ``seed: [1, 1, 2]`` is two points, not three, so a table holds each point
+    once.
+
+    Raises
+    ------
+    MrisimInputError
+        More than :data:`MAX_POINTS` points (counted before any is made).
+    """
     keys = list(grid)
-    return [dict(zip(keys, combo, strict=True)) for combo in product(*grid.values())]
+    values = [_distinct(grid[k]) for k in keys]
+    n_points = math.prod(len(v) for v in values)
+    if n_points > MAX_POINTS:
+        sizes = " x ".join(f"{len(v)} {k}" for k, v in zip(keys, values, strict=True))
+        raise MrisimInputError(
+            f"sweep grid: {n_points} points ({sizes}); at most {MAX_POINTS} in one sweep"
+        )
+    return [dict(zip(keys, combo, strict=True)) for combo in product(*values)]
+
+
+def _distinct(values: list[Any]) -> list[Any]:
+    """``values`` without repeats, by their JSON text (so 1 and 1.0 stay two values)."""
+    seen: dict[str, Any] = {}
+    for v in values:
+        seen.setdefault(json.dumps(v, sort_keys=True, default=str), v)
+    return list(seen.values())
 
 
 def apply_override(data: dict[str, Any], key: str, value: Any) -> None:
