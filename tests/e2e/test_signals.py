@@ -1,10 +1,11 @@
 """Signals that leave nothing behind, sent to a real ``python -m mrisim.cli`` process.
 
-Most are marked slow (each starts Python, mrisim and for a sweep two workers:
-several seconds of CPU); ``-m slow`` runs them. Each test starts the command line in a subprocess on a tiny scenario, waits
+Each test starts the command line in a subprocess on a tiny scenario, waits
 until it is in the stage under test (a flag file the stage touches; polled,
 not slept for), sends a real signal and checks the exit status, the one line,
-that no temporary folder is left and that the earlier output is intact.
+that no temporary folder is left and that the earlier output is intact. Most
+are marked slow (each starts Python and mrisim, a sweep also two workers:
+several seconds of CPU); ``-m slow`` runs them.
 """
 
 from __future__ import annotations
