@@ -365,39 +365,46 @@ def _huge_grid(grid: dict):
 
 
 def _resume(grid: dict, nan_metrics: bool = False):
-    """A sweep run twice: the second run must find every point done."""
+    """A sweep run twice: the second run must run no point (all are done)."""
 
     def case(folder: Path) -> tuple[str, str]:
         _scenario(folder)
         sweep = _sweep(folder, grid)
         argv = ["sweep", str(sweep), "--no-progress", "--workers", "1"]
-        with contextlib.ExitStack() as stack:
-            if nan_metrics:
-                stack.enter_context(_nan_static())
-            first, again = run_cli(argv), run_cli(argv)
+        with _counted_points(nan_metrics=nan_metrics) as calls:
+            first = run_cli(argv)
+            n_first = len(calls)
+            again = run_cli(argv)
+        rerun = len(calls) - n_first
         rows = (folder / "sw" / "table.csv").read_text().count("\n") - 1
         n_points = len({json.dumps(v) for v in grid["seed"]})
-        if first[0] == again[0] == 0 and rows == 2 * n_points:
+        if first[0] == again[0] == 0 and rows == 2 * n_points and rerun == 0:
             return RAN, ""
-        return "UNEXPECTED", f"exit {first[0]}, {again[0]}; {rows} rows for {n_points} points"
+        return "UNEXPECTED", (
+            f"exit {first[0]}, {again[0]}; {rows} rows for {n_points} points, "
+            f"{n_first} run, then {rerun} rerun"
+        )
 
     return case
 
 
 @contextlib.contextmanager
-def _nan_static():
+def _counted_points(*, nan_metrics: bool):
+    """Count the points run (in this process, --workers 1); optionally make static's NaN."""
     import mrisim.experiments.sweep.run as sweep_run
 
-    real = sweep_run.run_point
+    real, calls = sweep_run.run_point, []
 
-    def nan_static(*args):
+    def counted(*args):
+        calls.append(1)
         result = real(*args)
-        result.metrics["static"] = dict.fromkeys(result.metrics["static"], float("nan"))
+        if nan_metrics:
+            result.metrics["static"] = dict.fromkeys(result.metrics["static"], float("nan"))
         return result
 
-    sweep_run.run_point = nan_static
+    sweep_run.run_point = counted
     try:
-        yield
+        yield calls
     finally:
         sweep_run.run_point = real
 

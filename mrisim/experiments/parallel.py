@@ -115,9 +115,10 @@ def _dispatch(
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
         for worker in set(multiprocessing.active_children()) - before:
             worker.terminate()  # a running job is not waited for
+        # quick now that no worker runs: the pool's thread ends and its semaphores are freed
+        pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
 
@@ -129,11 +130,17 @@ PARENT_POLL_S = 0.25
 def _watch_parent(parent_pid: int) -> None:
     """A worker's initializer: ignore SIGINT, and exit as soon as the parent is gone.
 
+    (And give tqdm a thread lock: a terminated worker leaves no semaphore behind.)
+
     A daemon thread compares :func:`os.getppid` with the parent's pid (an
     orphan is handed to another process); the parent's death by any signal,
     SIGKILL included, ends the worker within :data:`PARENT_POLL_S`.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # tqdm would make a multiprocessing lock (a named semaphore) in each worker, which a
+    # terminated worker cannot free: the resource tracker would warn of it. Workers show
+    # no bars, so a thread lock does.
+    tqdm.set_lock(threading.RLock())
 
     def watch() -> None:
         while os.getppid() == parent_pid:

@@ -228,8 +228,10 @@ def test_a_sweeps_workers_end_with_their_parent(work, tmp_path, sig, status):
     children = parent.children(recursive=True)
     assert len(children) >= 2  # the two workers (and multiprocessing's resource tracker)
     proc.send_signal(sig)
-    code, _ = _finish(proc)
+    code, err = _finish(proc)
     assert code == status
+    if sig != signal.SIGKILL:  # one line (no warning of leaked semaphores either)
+        assert err == ["mrisim: interrupted (SIGTERM); nothing half-written was left"]
     _, alive = psutil.wait_procs(children, timeout=15)
     assert alive == [], f"left running: {[p.pid for p in alive]}"
     table = tmp_path / "sw" / "table.csv"
