@@ -18,8 +18,9 @@ one output rule: a user's file, the input itself, a missing folder, a wrong
 extension, a second writer, a huge grid) and "signals" (SIGINT, SIGTERM and
 SIGKILL sent to a real ``python -m mrisim.cli`` process at each stage). A
 family's acceptable outcomes are "ran" (where the case should run),
-"refused (one line, exit 2)" with nothing touched, and "interrupted (one line,
-130/143, nothing left)"; anything else is UNEXPECTED.
+"refused (one line, exit 2)" with nothing touched, "interrupted (one line,
+130/143, nothing left)" and, for SIGKILL, "killed" with no worker left and the
+temporary folder removed by the next run; anything else is UNEXPECTED.
 """
 
 from __future__ import annotations
@@ -208,6 +209,7 @@ Case = tuple[str, Callable[[Path], tuple[str, str]]]
 REFUSED = "refused (one line, exit 2)"
 RAN = "ran"
 INTERRUPTED = "interrupted (one line, 130/143, nothing left)"
+KILLED = "killed (workers gone, the next run clears up)"
 
 TRACE_CSV = "t_s,tx_mm,ty_mm,tz_mm,rx_deg,ry_deg,rz_deg\n" + "".join(
     f"{0.1 * i:.1f},{0.01 * i},0,0,0,0,{0.02 * i}\n" for i in range(20)
@@ -586,7 +588,7 @@ def _signal_case(
                 run_cli(["run", str(scenario), "--out", str(folder / "res"), "--no-progress"])
                 partials = [p.name for p in folder.iterdir() if ".partial-" in p.name]
             ok = not left and not partials
-            return (INTERRUPTED, "") if ok else ("UNEXPECTED", f"left {left}, {partials}")
+            return (KILLED, "") if ok else ("UNEXPECTED", f"left {left}, {partials}")
         ok = (
             proc.returncode == 128 + sig
             and len(lines) == 1
@@ -650,7 +652,7 @@ def run_family(name: str, root: Path) -> list[tuple[str, str, str]]:
 
 def print_family(name: str, results: list[tuple[str, str, str]]) -> int:
     """The family's table, by case and outcome; returns its count of UNEXPECTED."""
-    outcomes = [RAN, REFUSED, INTERRUPTED, "UNEXPECTED"]
+    outcomes = [RAN, REFUSED, INTERRUPTED, KILLED, "UNEXPECTED"]
     print(f"\n{name}: {len(results)} cases\n")
     print("| case | outcome | message |")
     print("|---|---|---|")
