@@ -18,8 +18,9 @@ one output rule: a user's file, the input itself, a missing folder, a wrong
 extension, a second writer, a huge grid) and "signals" (SIGINT, SIGTERM and
 SIGKILL sent to a real ``python -m mrisim.cli`` process at each stage). A
 family's acceptable outcomes are "ran" (where the case should run),
-"refused (one line, exit 2)" with nothing touched, and "interrupted (one line,
-130/143, nothing left)"; anything else is UNEXPECTED.
+"refused (one line, exit 2)" with nothing touched, "interrupted (one line,
+130/143, nothing left)" and, for SIGKILL, "killed" with no worker left and the
+temporary folder removed by the next run; anything else is UNEXPECTED.
 """
 
 from __future__ import annotations
@@ -495,6 +496,7 @@ REFUSED = "refused (one line, exit 2)"
 RAN = "ran"
 INTERRUPTED = "interrupted (one line, 130/143, nothing left)"
 ESTIMATOR_FAILED = "an estimator failed (one line, exit 1)"
+KILLED = "killed (workers gone, the next run clears up)"
 
 TRACE_CSV = "t_s,tx_mm,ty_mm,tz_mm,rx_deg,ry_deg,rz_deg\n" + "".join(
     f"{0.1 * i:.1f},{0.01 * i},0,0,0,0,{0.02 * i}\n" for i in range(20)
@@ -652,39 +654,46 @@ def _huge_grid(grid: dict):
 
 
 def _resume(grid: dict, nan_metrics: bool = False):
-    """A sweep run twice: the second run must find every point done."""
+    """A sweep run twice: the second run must run no point (all are done)."""
 
     def case(folder: Path) -> tuple[str, str]:
         _scenario(folder)
         sweep = _sweep(folder, grid)
         argv = ["sweep", str(sweep), "--no-progress", "--workers", "1"]
-        with contextlib.ExitStack() as stack:
-            if nan_metrics:
-                stack.enter_context(_nan_static())
-            first, again = run_cli(argv), run_cli(argv)
+        with _counted_points(nan_metrics=nan_metrics) as calls:
+            first = run_cli(argv)
+            n_first = len(calls)
+            again = run_cli(argv)
+        rerun = len(calls) - n_first
         rows = (folder / "sw" / "table.csv").read_text().count("\n") - 1
         n_points = len({json.dumps(v) for v in grid["seed"]})
-        if first[0] == again[0] == 0 and rows == 2 * n_points:
+        if first[0] == again[0] == 0 and rows == 2 * n_points and rerun == 0:
             return RAN, ""
-        return "UNEXPECTED", f"exit {first[0]}, {again[0]}; {rows} rows for {n_points} points"
+        return "UNEXPECTED", (
+            f"exit {first[0]}, {again[0]}; {rows} rows for {n_points} points, "
+            f"{n_first} run, then {rerun} rerun"
+        )
 
     return case
 
 
 @contextlib.contextmanager
-def _nan_static():
+def _counted_points(*, nan_metrics: bool):
+    """Count the points run (in this process, --workers 1); optionally make static's NaN."""
     import mrisim.experiments.sweep.run as sweep_run
 
-    real = sweep_run.run_point
+    real, calls = sweep_run.run_point, []
 
-    def nan_static(*args):
+    def counted(*args):
+        calls.append(1)
         result = real(*args)
-        result.metrics["static"] = dict.fromkeys(result.metrics["static"], float("nan"))
+        if nan_metrics:
+            result.metrics["static"] = dict.fromkeys(result.metrics["static"], float("nan"))
         return result
 
-    sweep_run.run_point = nan_static
+    sweep_run.run_point = counted
     try:
-        yield
+        yield calls
     finally:
         sweep_run.run_point = real
 
@@ -866,7 +875,7 @@ def _signal_case(
                 run_cli(["run", str(scenario), "--out", str(folder / "res"), "--no-progress"])
                 partials = [p.name for p in folder.iterdir() if ".partial-" in p.name]
             ok = not left and not partials
-            return (INTERRUPTED, "") if ok else ("UNEXPECTED", f"left {left}, {partials}")
+            return (KILLED, "") if ok else ("UNEXPECTED", f"left {left}, {partials}")
         ok = (
             proc.returncode == 128 + sig
             and len(lines) == 1
@@ -934,7 +943,7 @@ def run_family(name: str, root: Path) -> list[tuple[str, str, str]]:
 
 def print_family(name: str, results: list[tuple[str, str, str]]) -> int:
     """The family's table, by case and outcome; returns its count of UNEXPECTED."""
-    outcomes = [RAN, REFUSED, INTERRUPTED, ESTIMATOR_FAILED, "UNEXPECTED"]
+    outcomes = [RAN, REFUSED, INTERRUPTED, KILLED, ESTIMATOR_FAILED, "UNEXPECTED"]
     print(f"\n{name}: {len(results)} cases\n")
     print("| case | outcome | message |")
     print("|---|---|---|")
