@@ -43,7 +43,6 @@ import math
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
-import finufft
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -187,6 +186,10 @@ class VoxelPhantom:
         slab's plane), the sum is a 2D one over the sources' in-plane
         coordinates: the 2D transform, exactly the same sum, is much cheaper.
         """
+        # finufft loads on the first transform, not with the phantom registry, so that
+        # reading a scenario (which names the phantoms) stays free of the compiled kernels.
+        import finufft
+
         if centres.shape[0] == 0 or k.shape[1] == 0:
             return np.zeros(k.shape[1], dtype=np.complex128)
         if frame is not None:

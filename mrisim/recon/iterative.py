@@ -43,7 +43,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import finufft
 import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, NDArray
@@ -134,6 +133,10 @@ class ToeplitzNormal:
             raise ValueError(f"{x.size}, {y.size} coordinates and {w.size} weights differ")
         self.n = int(n)
         m = 2 * self.n
+        # finufft loads here, not with the module, so that reading a scenario (which takes
+        # the solver's defaults from this module) stays free of the compiled kernels.
+        import finufft
+
         # nthreads=1: deterministic (see mrisim.recon.nufft)
         kernel = finufft.nufft2d1(
             x, y, w.astype(np.complex128), (m, m), isign=+1, eps=eps, nthreads=1

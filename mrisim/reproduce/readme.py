@@ -38,7 +38,8 @@ def _seed_section(summary: dict) -> list[str]:
     for name, s in summary["estimators"].items():
         paper = PAPER_NRMSE.get(name)
         lines.append(
-            f"| {name} | {s['mean']:.4f} | [{s['ci_low']:.4f}, {s['ci_high']:.4f}] "
+            f"| {name} | {_num(s['mean'], '.4f')} | [{_num(s['ci_low'], '.4f')}, "
+            f"{_num(s['ci_high'], '.4f')}] "
             f"| {paper if paper is not None else '–'} |"
         )
     means = {n: s["mean"] for n, s in summary["estimators"].items()}
@@ -55,11 +56,18 @@ def _seed_section(summary: dict) -> list[str]:
     ]
     for pair, c in summary["paired"].items():
         lines.append(
-            f"| {pair} | {c['diff_mean']:+.4f} | [{c['diff_ci_low']:+.4f}, "
-            f"{c['diff_ci_high']:+.4f}] | {c['p_ttest']:.2g} | {c['p_holm']:.2g} "
-            f"| {c['p_wilcoxon']:.2g} | {'yes' if c['significant'] else 'no'} |"
+            f"| {pair} | {_num(c['diff_mean'], '+.4f')} | [{_num(c['diff_ci_low'], '+.4f')}, "
+            f"{_num(c['diff_ci_high'], '+.4f')}] | {_num(c['p_ttest'], '.2g')} "
+            f"| {_num(c['p_holm'], '.2g')} | {_num(c['p_wilcoxon'], '.2g')} "
+            f"| {'yes' if c['significant'] else 'no'} |"
         )
     return lines
+
+
+def _num(value: float | None, spec: str) -> str:
+    """``value`` formatted by ``spec``; a dash for a JSON ``null`` (a statistic not defined,
+    e.g. the interval of a difference that is the same on every seed)."""
+    return "–" if value is None else format(value, spec)
 
 
 def check_report_writable(results_dir: Path) -> None:

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import finufft
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -239,6 +238,10 @@ def _pipe_menon_weights(
     idx = np.arange(m) - m // 2
     r2 = (idx[:, None] ** 2 + idx[None, :] ** 2) * d_half**2
     window = np.exp(-r2 / (2.0 * sigma**2)).astype(np.complex128)
+
+    # finufft loads here, with the one density that needs it, so that reading a scenario
+    # (whose defaults come from the reconstruction modules) stays free of compiled kernels.
+    import finufft
 
     # nthreads=1: deterministic (see mrisim.recon.nufft)
     opts = {"n_trans": 1, "eps": eps, "dtype": "complex128", "nthreads": 1}
