@@ -38,6 +38,7 @@ default single-coil path, which calls the signal model directly.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mrisim.geometry.grid import pixel_grid_mm
 from mrisim.geometry.pose import Pose
-from mrisim.scanner.spoke_physics import SpokePhysics
+from mrisim.scanner.spoke_physics import MAX_POINTS_PER_CALL, SpokePhysics, spoke_rows
 
 __all__ = [
     "CoilArray",
@@ -58,9 +59,6 @@ __all__ = [
 
 #: Fit grid: points per fit radius along each axis (about 11 000 points in the disk).
 FIT_POINTS_PER_RADIUS = 60
-
-#: Most shifted k-space points handed to the signal model in one call (memory bound).
-MAX_POINTS_PER_CALL = 1 << 20
 
 
 def rung_angles_rad(count: int, angle_offset_rad: float = 0.0) -> NDArray[np.float64]:
@@ -181,9 +179,7 @@ class CoilArray:
         flat = k.reshape(k.shape[0], -1)
         k3 = np.zeros((3, flat.shape[1]))
         k3[: flat.shape[0]] = flat
-        r_fov, d_fov = physics.fov_frame(estimated_pose)
-        shifts = self.frequencies_per_mm @ np.asarray(r_fov)  # rows R_fov^T f_m
-        phase = np.exp(2j * np.pi * (self.frequencies_per_mm @ np.asarray(d_fov)))
+        shifts, phase = self._plane_waves(physics, estimated_pose)
         out = np.empty((self.n_coils, flat.shape[1]), dtype=np.complex128)
         # a whole acquisition at once (the gold standard) in chunks of points, to bound memory
         step = max(1, MAX_POINTS_PER_CALL // shifts.shape[0])
@@ -194,6 +190,50 @@ class CoilArray:
             s = np.asarray(s).reshape(shifts.shape[0], part.shape[1])
             out[:, a : a + step] = self.coefficients @ (phase[:, None] * s)
         return out.reshape((self.n_coils, *shape))
+
+    def signal_spokes(
+        self,
+        physics: SpokePhysics,
+        k_fov: ArrayLike,
+        true_poses: Sequence[Pose],
+        estimated_poses: Sequence[Pose],
+    ) -> NDArray[np.complex128]:
+        """Every coil's signal of every spoke of ``k_fov`` (2 or 3, n_spokes, ...), each spoke at
+        its own poses, shape ``(n_coils, *k_fov.shape[1:])``.
+
+        The shifted points of all the spokes go to one
+        :meth:`~mrisim.scanner.spoke_physics.SpokePhysics.signal_spokes`
+        call: the plane waves shared by every coil are evaluated once per
+        sample. Bit for bit :meth:`signal` spoke by spoke (a spoke of at most
+        ``MAX_POINTS_PER_CALL / n_freq`` points, as every radial spoke is).
+        """
+        k = np.asarray(k_fov, dtype=np.float64)
+        n_spokes = k.shape[1]
+        n_freq = self.frequencies_per_mm.shape[0]
+        waves = [self._plane_waves(physics, pose) for pose in estimated_poses]
+        shifted = []
+        for s in range(n_spokes):
+            flat = spoke_rows(k, s)
+            k3 = np.zeros((3, flat.shape[1]))
+            k3[: flat.shape[0]] = flat
+            shifts = waves[s][0]
+            shifted.append((k3[:, None, :] - shifts.T[:, :, None]).reshape(3, -1))
+        values = physics.signal_spokes(np.stack(shifted, axis=1), true_poses, estimated_poses)
+        values = np.asarray(values).reshape(n_spokes, n_freq, -1)
+        out = np.empty((self.n_coils, n_spokes, values.shape[2]), dtype=np.complex128)
+        for s in range(n_spokes):
+            out[:, s] = self.coefficients @ (waves[s][1][:, None] * values[s])
+        return out.reshape((self.n_coils, *k.shape[1:]))
+
+    def _plane_waves(
+        self, physics: SpokePhysics, estimated_pose: Pose
+    ) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+        """The k-space shifts ``R_fov^T f_m`` (rows, (n_freq, 3)) and phases ``exp(i 2 pi f_m .
+        d_fov)`` (n_freq,) of the FOV for ``estimated_pose``."""
+        r_fov, d_fov = physics.fov_frame(estimated_pose)
+        shifts = self.frequencies_per_mm @ np.asarray(r_fov)  # rows R_fov^T f_m
+        phase = np.exp(2j * np.pi * (self.frequencies_per_mm @ np.asarray(d_fov)))
+        return shifts, phase
 
 
 def birdcage_array(

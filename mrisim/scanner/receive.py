@@ -15,6 +15,7 @@ n_spokes, n_readout)`` with a coil array (coil first).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from mrisim.geometry.pose import Pose
 from mrisim.scanner.coils import CoilArray
 from mrisim.scanner.noise import ThermalNoise, element_correlation
-from mrisim.scanner.spoke_physics import SpokePhysics
+from mrisim.scanner.spoke_physics import MAX_POINTS_PER_CALL, SpokePhysics
 
 __all__ = ["ReceiveChain", "build_receive_chain"]
 
@@ -64,6 +65,37 @@ class ReceiveChain:
         if self.coils is None:
             return physics.signal(k_fov, true_pose, estimated_pose)
         return self.coils.signal(physics, k_fov, true_pose, estimated_pose)
+
+    def signal_spokes(
+        self,
+        physics: SpokePhysics,
+        k_fov: ArrayLike,
+        true_poses: Sequence[Pose],
+        estimated_poses: Sequence[Pose],
+    ) -> NDArray[np.complex128]:
+        """The recorded spokes of ``k_fov`` (2, n_spokes, n_readout), each at its own poses:
+        shape ``(n_spokes, n_readout)``, coil axis first with coils.
+
+        Bit for bit :meth:`signal` spoke by spoke, in batches of spokes of at
+        most ``MAX_POINTS_PER_CALL`` points handed to the signal model (the
+        coils' shifted points counted).
+        """
+        k = np.asarray(k_fov, dtype=np.float64)
+        n_spokes = k.shape[1]
+        per_spoke = int(np.prod(k.shape[2:], dtype=np.int64))
+        if self.coils is not None:
+            per_spoke *= self.coils.frequencies_per_mm.shape[0]
+        batch = max(1, MAX_POINTS_PER_CALL // max(per_spoke, 1))
+        lead = () if self.coils is None else (self.coils.n_coils,)
+        out = np.empty((*lead, *k.shape[1:]), dtype=np.complex128)
+        for a in range(0, n_spokes, batch):
+            part = slice(a, min(a + batch, n_spokes))
+            trues, ests = true_poses[part], estimated_poses[part]
+            if self.coils is None:
+                out[part] = physics.signal_spokes(k[:, part], trues, ests)
+            else:
+                out[:, part] = self.coils.signal_spokes(physics, k[:, part], trues, ests)
+        return out
 
     def thermal_noise(self, sigma: float) -> ThermalNoise | None:
         """The run's noise at this ``sigma``; None without noise."""

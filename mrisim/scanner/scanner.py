@@ -7,7 +7,11 @@ pose for the spoke's time (:class:`~mrisim.scanner.prospective.ProspectiveScan`,
 fed by :mod:`mrisim.estimators.feed`) updates the FOV, and the spoke is
 recorded from the signal model (:mod:`mrisim.scanner.spoke_physics`) under
 the residual motion (``docs/conventions.md``), through every receive coil
-when there are several (:mod:`mrisim.scanner.receive`). The whole scan and
+when there are several (:mod:`mrisim.scanner.receive`). The estimators see
+only tracker samples, never the recorded data, so the loop asks for every
+spoke's pose first and then records the spokes in batches
+(:meth:`~mrisim.scanner.receive.ReceiveChain.signal_spokes`), bit for bit
+what recording them one by one gives. The whole scan and
 the spokes reacquired after it (:mod:`mrisim.run.hybrid`) both go through it.
 """
 
@@ -129,22 +133,33 @@ class Scanner:
         rotations = np.asarray(true_rotations)
         translations_mm = np.asarray(true_translations_mm)
         n_spokes = kx_nom.shape[0]
-        lead = () if self.receive.coils is None else (self.receive.n_coils,)
-        kspace = np.empty((*lead, *kx_nom.shape), dtype=np.complex128)
-        rot_hat = np.empty((n_spokes, 3, 3))
-        d_hat = np.empty((n_spokes, 3))
-        step_ms = np.empty(n_spokes)
+        poses_hat, step_ms = self._applied_poses(scan, times)
+        rot_hat = np.array([p.rotation for p in poses_hat]).reshape(n_spokes, 3, 3)
+        d_hat = np.array([p.translation_mm for p in poses_hat]).reshape(n_spokes, 3)
+        true_poses = [Pose(rotations[s], translations_mm[s]) for s in range(n_spokes)]
+        k = np.stack([kx_nom, ky_nom])
+        kspace = self.receive.signal_spokes(self.physics, k, true_poses, poses_hat)
+        return AcquisitionResult(scan.label, kspace, rot_hat, d_hat, step_ms)
+
+    @staticmethod
+    def _applied_poses(
+        scan: ProspectiveScan, times_s: NDArray[np.float64]
+    ) -> tuple[list[Pose], NDArray[np.float64]]:
+        """The loop that must be sequential: the estimator's pose for each spoke, in time order,
+        and the wall time of each step (ms)."""
+        poses: list[Pose] = []
+        step_ms = np.empty(len(times_s))
         bar = tqdm(
-            range(n_spokes), desc=scan.label, unit="spoke", disable=not scan.progress, leave=False
+            range(len(times_s)),
+            desc=scan.label,
+            unit="spoke",
+            disable=not scan.progress,
+            leave=False,
         )
         for s in bar:
-            pose_hat, step_ms[s] = scan.next_pose(float(times[s]))
-            rot_hat[s] = pose_hat.rotation
-            d_hat[s] = pose_hat.translation_mm
-            true_pose = Pose(rotations[s], translations_mm[s])
-            k = np.stack([kx_nom[s], ky_nom[s]])
-            kspace[..., s, :] = self.receive.signal(self.physics, k, true_pose, pose_hat)
-        return AcquisitionResult(scan.label, kspace, rot_hat, d_hat, step_ms)
+            pose_hat, step_ms[s] = scan.next_pose(float(times_s[s]))
+            poses.append(pose_hat)
+        return poses, step_ms
 
 
 def acquire(

@@ -30,12 +30,16 @@ plane. The formula holds for any 3D ``k``.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mrisim.geometry.pose import Pose
 from mrisim.phantom.phantom3d import Phantom3D
 from mrisim.phantom.slice_profile import SliceProfile
+from mrisim.scanner.spoke_physics import spoke_rows
 
 __all__ = ["SlicePhysics", "MotionFreeSlice"]
 
@@ -74,25 +78,82 @@ class SlicePhysics:
         bit for bit.
         """
         k = np.asarray(k_fov, dtype=np.float64)
-        shape = k.shape[1:]
-        flat = k.reshape(k.shape[0], -1)
-        if flat.shape[0] == 2:
-            flat = np.vstack([flat, np.zeros((1, flat.shape[1]))])
-        elif flat.shape[0] != 3:
-            raise ValueError(f"k_fov must have 2 or 3 rows, got {k.shape[0]}")
+        slab = self._slab_terms(_three_rows(k.reshape(k.shape[0], -1)), true_pose, estimated_pose)
+        values = self.phantom.slab_signal(slab.k, slab.normal, slab.z0_mm, self.profile)
+        return (self._norm * slab.finish(values)).reshape(k.shape[1:])
+
+    def signal_spokes(
+        self,
+        k_fov: ArrayLike,
+        true_poses: Sequence[Pose],
+        estimated_poses: Sequence[Pose],
+    ) -> NDArray[np.complex128]:
+        """Every spoke of ``k_fov`` (2 or 3, n_spokes, ...) at its own poses, shape ``k_fov[0]``.
+
+        The slab integral takes one slab (normal and centre) per call: the
+        spokes whose slabs are the same (every spoke of an exact estimate, the
+        spokes of a still head) share one evaluation; bit for bit
+        :meth:`signal` spoke by spoke.
+        """
+        k = np.asarray(k_fov, dtype=np.float64)
+        n_spokes = k.shape[1]
+        terms = [
+            self._slab_terms(_three_rows(spoke_rows(k, s)), true_poses[s], estimated_poses[s])
+            for s in range(n_spokes)
+        ]
+        groups: dict[bytes, list[int]] = {}
+        for s, t in enumerate(terms):
+            groups.setdefault(np.append(t.normal, t.z0_mm).tobytes(), []).append(s)
+        out = np.empty((n_spokes, terms[0].k.shape[1] if terms else 0), dtype=np.complex128)
+        for members in groups.values():
+            first = terms[members[0]]
+            k_all = np.concatenate([terms[s].k for s in members], axis=1)
+            values = self.phantom.slab_signal(k_all, first.normal, first.z0_mm, self.profile)
+            for s, part in zip(members, np.split(values, len(members)), strict=True):
+                out[s] = self._norm * terms[s].finish(part)
+        return out.reshape(k.shape[1:])
+
+    def _slab_terms(
+        self, flat: NDArray[np.float64], true_pose: Pose, estimated_pose: Pose
+    ) -> _Slab:
+        """What the slab integral of one spoke at FOV-frame ``flat`` (3, n) needs.
+
+        When the estimate equals the true pose exactly, ``Q`` and ``delta``
+        are the identity and zero themselves (not ``R^T R`` in floating point).
+        """
         r, d = true_pose.rotation, true_pose.translation_mm
         r_hat, d_hat = estimated_pose.rotation, estimated_pose.translation_mm
         if np.array_equal(r, r_hat) and np.array_equal(d, d_hat):
-            values = self.phantom.slab_signal(flat, (0.0, 0.0, 1.0), self.position_mm, self.profile)
-        else:
-            q = r_hat.T @ r
-            delta = r_hat.T @ (d - d_hat)
-            normal = q[2, :]  # Q^T z_hat
-            slab = self.phantom.slab_signal(
-                q.T @ flat, normal, self.position_mm - delta[2], self.profile
-            )
-            values = np.exp(-2j * np.pi * (delta @ flat)) * slab
-        return (self._norm * values).reshape(shape)
+            return _Slab(flat, np.array([0.0, 0.0, 1.0]), self.position_mm, None)
+        q = r_hat.T @ r
+        delta = r_hat.T @ (d - d_hat)
+        normal = q[2, :]  # Q^T z_hat
+        phase = np.exp(-2j * np.pi * (delta @ flat))
+        return _Slab(q.T @ flat, normal, self.position_mm - delta[2], phase)
+
+
+@dataclass(frozen=True)
+class _Slab:
+    """One spoke's slab integral: phantom-frame ``k`` (3, n), slab ``normal`` and centre
+    ``z0_mm``, and the phase that multiplies it (None: none)."""
+
+    k: NDArray[np.float64]
+    normal: NDArray[np.float64]
+    z0_mm: float
+    phase: NDArray[np.complex128] | None
+
+    def finish(self, slab: NDArray[np.complex128]) -> NDArray[np.complex128]:
+        """The spoke's values from its slab integral."""
+        return slab if self.phase is None else self.phase * slab
+
+
+def _three_rows(flat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``flat`` (2 or 3, n) with a zero third row when it has two (``k_z = 0``)."""
+    if flat.shape[0] == 2:
+        return np.vstack([flat, np.zeros((1, flat.shape[1]))])
+    if flat.shape[0] != 3:
+        raise ValueError(f"k_fov must have 2 or 3 rows, got {flat.shape[0]}")
+    return flat
 
 
 class MotionFreeSlice:

@@ -20,10 +20,17 @@ A receive coil fixed in the scanner frame with sensitivity ``sum_j a_j
 exp(i 2 pi f_j . r)`` multiplies the integrand, so its signal is ``sum_j a_j
 exp(i 2 pi f_j . d_fov) s(k - R_fov^T f_j)``: a signal model needs no more
 than :meth:`~SpokePhysics.signal` at shifted coordinates.
+
+:meth:`~SpokePhysics.signal_spokes` records many spokes, each at its own
+poses, with as few evaluations of the object as the model allows (one for the
+planar model): the estimators see only tracker samples, so every spoke's
+poses are known before any is recorded (:meth:`mrisim.scanner.scanner.Scanner.record`).
+It gives bit for bit what :meth:`~SpokePhysics.signal` gives spoke by spoke.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -31,7 +38,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from mrisim.geometry.pose import Pose
 
-__all__ = ["KSpaceModel", "SpokePhysics", "PlanarPhysics", "rotation_about_z"]
+__all__ = [
+    "KSpaceModel",
+    "SpokePhysics",
+    "PlanarPhysics",
+    "rotation_about_z",
+    "spoke_rows",
+    "MAX_POINTS_PER_CALL",
+]
+
+#: Most k-space points handed to the object's transform in one call (memory bound).
+MAX_POINTS_PER_CALL = 1 << 20
 
 
 class KSpaceModel(Protocol):
@@ -54,6 +71,22 @@ class SpokePhysics(Protocol):
     ) -> NDArray[np.complex128]:
         """Signal at FOV-frame k-space points ``k_fov`` (2 or 3, n), cycles/mm."""
         ...
+
+    def signal_spokes(
+        self,
+        k_fov: ArrayLike,
+        true_poses: Sequence[Pose],
+        estimated_poses: Sequence[Pose],
+    ) -> NDArray[np.complex128]:
+        """Spoke ``s`` of ``k_fov`` (2 or 3, n_spokes, ...) at its own poses, shape ``k_fov[0]``:
+        bit for bit :meth:`signal` of each spoke."""
+        ...
+
+
+def spoke_rows(k_fov: NDArray[np.float64], spoke: int) -> NDArray[np.float64]:
+    """Spoke ``spoke`` of ``k_fov`` (rows, n_spokes, ...) as a contiguous (rows, n) array:
+    what :meth:`SpokePhysics.signal` is handed for that spoke alone."""
+    return np.ascontiguousarray(k_fov[:, spoke].reshape(k_fov.shape[0], -1))
 
 
 def rotation_about_z(angle_rad: float) -> NDArray[np.float64]:
@@ -101,9 +134,37 @@ class PlanarPhysics:
         coordinates and a unit phase: the gold standard, bit for bit.
         """
         k = np.asarray(k_fov, dtype=np.float64)
-        k_nom = k[:2].reshape(2, -1)
-        hat_rad = estimated_pose.in_plane_angle_rad
-        k_obj = _rot2(hat_rad - true_pose.in_plane_angle_rad) @ k_nom
-        residual_mm = true_pose.in_plane_translation_mm - estimated_pose.in_plane_translation_mm
-        phase = np.exp(-2j * np.pi * (residual_mm @ (_rot2(hat_rad) @ k_nom)))
+        k_obj, phase = _object_frame(k[:2].reshape(2, -1), true_pose, estimated_pose)
         return (phase * self.phantom.kspace(k_obj[0], k_obj[1])).reshape(k.shape[1:])
+
+    def signal_spokes(
+        self,
+        k_fov: ArrayLike,
+        true_poses: Sequence[Pose],
+        estimated_poses: Sequence[Pose],
+    ) -> NDArray[np.complex128]:
+        """Every spoke of ``k_fov`` (2 or 3, n_spokes, ...) at its own poses, shape ``k_fov[0]``.
+
+        Each spoke's object-frame coordinates and phase as in :meth:`signal`,
+        then one evaluation of the phantom's k-space on all of them (it is
+        point by point): bit for bit :meth:`signal` spoke by spoke.
+        """
+        k = np.asarray(k_fov, dtype=np.float64)
+        frames = [
+            _object_frame(spoke_rows(k[:2], s), true_poses[s], estimated_poses[s])
+            for s in range(k.shape[1])
+        ]
+        k_obj = np.concatenate([f[0] for f in frames], axis=1)
+        phase = np.concatenate([f[1] for f in frames])
+        return (phase * self.phantom.kspace(k_obj[0], k_obj[1])).reshape(k.shape[1:])
+
+
+def _object_frame(
+    k_nom: NDArray[np.float64], true_pose: Pose, estimated_pose: Pose
+) -> tuple[NDArray[np.float64], NDArray[np.complex128]]:
+    """The planar model's object-frame coordinates (2, n) and phase (n,) at nominal ``k_nom``."""
+    hat_rad = estimated_pose.in_plane_angle_rad
+    k_obj = _rot2(hat_rad - true_pose.in_plane_angle_rad) @ k_nom
+    residual_mm = true_pose.in_plane_translation_mm - estimated_pose.in_plane_translation_mm
+    phase = np.exp(-2j * np.pi * (residual_mm @ (_rot2(hat_rad) @ k_nom)))
+    return k_obj, phase

@@ -206,3 +206,50 @@ def test_spokes_recorded_again_count_on_from_the_scan():
     true_r, true_d = prep.motion.rotations_translations(times)
     with pytest.raises(EstimatorFailed, match="failed at spoke 41: ValueError: late"):
         prep.scanner.record(scan, true_r, true_d, spokes=[3, 7], times_s=times)
+
+
+def _per_spoke_recording(scanner, poses, true_rotations, true_translations_mm):
+    """The prospective loop's recording one spoke at a time (the loop before batching)."""
+    spokes = []
+    for s, pose in enumerate(poses):
+        true_pose = Pose(true_rotations[s], true_translations_mm[s])
+        k_nom = np.stack([scanner.kx[s], scanner.ky[s]])
+        spokes.append(scanner.receive.signal(scanner.physics, k_nom, true_pose, pose))
+    return np.stack(spokes, axis=-2)
+
+
+SLICE = {"phantom": "acr", "acquisition": {"physics": "slice", "slice_position": "slice1"}}
+
+
+@pytest.mark.parametrize(
+    ("physics", "coils"),
+    [("planar", None), ("planar", COILS), ("slice", None), ("slice", COILS)],
+)
+def test_batched_recording_is_the_per_spoke_recording_bit_for_bit(physics, coils, monkeypatch):
+    data = copy.deepcopy(SMALL)
+    data["image"]["n"] = 16
+    data["acquisition"]["n_spokes"] = 24
+    data["estimators"] = ["oracle", "static", "none"]
+    if physics == "slice":
+        data["phantom"] = SLICE["phantom"]
+        data["acquisition"].update(SLICE["acquisition"])
+        # a through-plane nod as well, so that the slabs of a moving head differ spoke by spoke
+        data["motion"].append(
+            {"type": "nod", "amplitude_deg": 3.0, "onset_s": 0.05, "duration_s": 0.05}
+        )
+    if coils is not None:
+        data["acquisition"]["coils"] = coils
+    prep = prepare(parse_scenario(data))
+    # batches of 7 spokes: several batches per recording, the last one shorter
+    chain = prep.scanner.receive
+    n_freq = 1 if chain.coils is None else chain.coils.frequencies_per_mm.shape[0]
+    monkeypatch.setattr("mrisim.scanner.receive.MAX_POINTS_PER_CALL", 7 * n_freq * prep.kx.shape[1])
+    for entry in prep.estimators:
+        scan = ProspectiveScan(entry.build(), prep.setup, prep.all_samples, label=entry.label)
+        acq = prep.scanner.record(scan, prep.true_rotations, prep.true_translations_mm)
+        poses = [Pose(r, d) for r, d in zip(acq.rotation_hat, acq.translation_hat_mm, strict=True)]
+        ref = _per_spoke_recording(
+            prep.scanner, poses, prep.true_rotations, prep.true_translations_mm
+        )
+        assert acq.kspace.shape == ref.shape and np.abs(ref).max() > 0
+        np.testing.assert_array_equal(acq.kspace, ref)
