@@ -24,9 +24,13 @@ from numpy.typing import ArrayLike, NDArray
 from mrisim.geometry.pose import Pose
 from mrisim.scanner.coils import CoilArray
 from mrisim.scanner.noise import ThermalNoise, element_correlation
-from mrisim.scanner.spoke_physics import MAX_POINTS_PER_CALL, SpokePhysics
+from mrisim.scanner.spoke_physics import SpokePhysics
 
-__all__ = ["ReceiveChain", "build_receive_chain"]
+__all__ = ["ReceiveChain", "build_receive_chain", "POINTS_PER_BATCH"]
+
+#: Most k-space points (the coils' shifted points counted) handed to the signal model per batch
+#: of spokes: large enough that the per-call cost vanishes, small enough to stay in the caches.
+POINTS_PER_BATCH = 1 << 17
 
 
 @dataclass(frozen=True)
@@ -77,15 +81,15 @@ class ReceiveChain:
         shape ``(n_spokes, n_readout)``, coil axis first with coils.
 
         Bit for bit :meth:`signal` spoke by spoke, in batches of spokes of at
-        most ``MAX_POINTS_PER_CALL`` points handed to the signal model (the
-        coils' shifted points counted).
+        most ``POINTS_PER_BATCH`` points handed to the signal model (the
+        coils' shifted points counted; at least one spoke).
         """
         k = np.asarray(k_fov, dtype=np.float64)
         n_spokes = k.shape[1]
         per_spoke = int(np.prod(k.shape[2:], dtype=np.int64))
         if self.coils is not None:
             per_spoke *= self.coils.frequencies_per_mm.shape[0]
-        batch = max(1, MAX_POINTS_PER_CALL // max(per_spoke, 1))
+        batch = max(1, POINTS_PER_BATCH // max(per_spoke, 1))
         lead = () if self.coils is None else (self.coils.n_coils,)
         out = np.empty((*lead, *k.shape[1:]), dtype=np.complex128)
         for a in range(0, n_spokes, batch):

@@ -243,7 +243,7 @@ def test_batched_recording_is_the_per_spoke_recording_bit_for_bit(physics, coils
     # batches of 7 spokes: several batches per recording, the last one shorter
     chain = prep.scanner.receive
     n_freq = 1 if chain.coils is None else chain.coils.frequencies_per_mm.shape[0]
-    monkeypatch.setattr("mrisim.scanner.receive.MAX_POINTS_PER_CALL", 7 * n_freq * prep.kx.shape[1])
+    monkeypatch.setattr("mrisim.scanner.receive.POINTS_PER_BATCH", 7 * n_freq * prep.kx.shape[1])
     for entry in prep.estimators:
         scan = ProspectiveScan(entry.build(), prep.setup, prep.all_samples, label=entry.label)
         acq = prep.scanner.record(scan, prep.true_rotations, prep.true_translations_mm)
