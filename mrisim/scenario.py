@@ -197,10 +197,16 @@ class RetrospectiveConfig(StrictModel):
 
 
 class OutputConfig(StrictModel):
-    """Extra files a run writes beside results.h5 (``mrisim run --ismrmrd --nifti`` also)."""
+    """Extra files a run writes beside results.h5 (``mrisim run --ismrmrd --nifti`` also), and
+    whether results.h5 keeps every coil's k-space."""
 
     ismrmrd: bool = Field(False, description="ISMRMRD raw data: DIR/ismrmrd/NAME.h5, gold.h5")
     nifti: bool = Field(False, description="NIfTI images: DIR/nifti/NAME.nii.gz, gold.nii.gz")
+    coil_kspace: bool = Field(
+        False,
+        description="with coils, every coil's k-space in results.h5 (gold, estimators, "
+        "reacquired spokes); off: with coils results.h5 has the images but no k-space",
+    )
 
 
 class Scenario(StrictModel):

@@ -135,6 +135,7 @@ def _run_info(scenario: Scenario) -> RunInfo:
         noise_sigma=acq.noise_sigma,
         ismrmrd=scenario.output.ismrmrd,
         nifti=scenario.output.nifti,
+        coil_kspace=scenario.output.coil_kspace,
     )
 
 

@@ -21,7 +21,11 @@ Layout (lengths in mm, times in s, k in cycles/mm):
 - ``tracker/``: ``t_s``, ``arrival_s``, ``y`` (n_samples, 3N+3M; NaN = missing),
   ``reference_points_mm`` (3, N), ``reference_vectors`` (3, M), ``observation_matrix``
 - ``gold/``: ``kspace``, ``image`` (complex, img[y, x]); k-space is
-  (n_spokes, n_readout), or (n_coils, n_spokes, n_readout) with coils
+  (n_spokes, n_readout), or (n_coils, n_spokes, n_readout) with coils. With
+  coils every k-space dataset (``gold/kspace``, ``estimators/NAME/kspace``,
+  ``hybrid/reacquired_kspace``) is written only when the scenario asks for it
+  (``output.coil_kspace: true``): the root attribute ``kspace_stored`` says
+  whether it was
 - ``estimators/NAME/``: ``kspace``, ``image``, ``rotation``, ``translation_mm``,
   ``step_ms``, ``rot_err_deg``, ``trans_err_mm``; attrs ``nrmse``, ``ssim``; a
   failed estimator has no datasets and an ``error`` attribute
@@ -134,7 +138,10 @@ def write_results_h5(path: str | Path, run: RunResult) -> None:
         _put(g, "translation_mm", prep.true_translations_mm, "mm", "true translation d per spoke")
         _write_tracker(f.create_group("tracker"), prep)
         g = f.create_group("gold")
-        _put(g, "kspace", run.gold_kspace, "a.u.", "gold-standard spokes (no residual motion)")
+        kspace = prep.receive.coils is None or info.coil_kspace
+        f.attrs["kspace_stored"] = kspace
+        if kspace:
+            _put(g, "kspace", run.gold_kspace, "a.u.", "gold-standard spokes (no residual motion)")
         _put_image(g, "image", run.gold_image, "gold-standard reconstruction", f["grid"], fov_mm)
         est_group = f.create_group("estimators")
         for entry in prep.estimators:
@@ -143,7 +150,7 @@ def write_results_h5(path: str | Path, run: RunResult) -> None:
             if entry.label in run.failures:
                 g.attrs["error"] = run.failures[entry.label].message
                 continue
-            _write_estimator(g, run.estimators[entry.label], f["grid"], fov_mm)
+            _write_estimator(g, run.estimators[entry.label], f["grid"], fov_mm, kspace=kspace)
         if prep.receive.coils is not None or run.noise_floor is not None:
             _write_receive(f.create_group("receive"), run)
 
@@ -187,8 +194,11 @@ def _write_receive(g: h5py.Group, run: RunResult) -> None:
         floor.attrs["ssim"] = run.noise_floor.ssim
 
 
-def _write_hybrid(g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm: float) -> None:
-    """An estimator's ``hybrid/`` group (layout in the module docstring)."""
+def _write_hybrid(
+    g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm: float, *, kspace: bool
+) -> None:
+    """An estimator's ``hybrid/`` group (layout in the module docstring); ``kspace``: with the
+    reacquired spokes' k-space."""
     _put_image(g, "image", hybrid.image, "hybrid (prospective + retrospective) image", grid, fov_mm)
     _put(g, "rotation", hybrid.rotations, "1", "retrospective rotation estimate per spoke")
     _put(g, "translation_mm", hybrid.translations_mm, "mm", "retrospective translation estimate")
@@ -226,7 +236,7 @@ def _write_hybrid(g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm:
     _put(g, "rot_err_deg", hybrid.rot_err_deg, "deg", "angle of the retrospective estimate's error")
     _put(g, "trans_err_mm", hybrid.trans_err_mm, "mm", "retrospective translation error")
     _put(g, "reacquired", hybrid.reacquired, "1", "indices of the spokes reacquired at the end")
-    if hybrid.reacquisition is not None:
+    if kspace and hybrid.reacquisition is not None:
         _put(g, "reacquired_kspace", hybrid.reacquisition.kspace, "a.u.", "reacquired spokes")
     g.attrs["nrmse"] = hybrid.nrmse
     g.attrs["ssim"] = hybrid.ssim
@@ -273,9 +283,12 @@ def _write_tracker(g: h5py.Group, prep: Any) -> None:
     g.attrs["latency_s"] = setup.latency_s
 
 
-def _write_estimator(g: h5py.Group, res: Any, grid: h5py.Group, fov_mm: float) -> None:
+def _write_estimator(
+    g: h5py.Group, res: Any, grid: h5py.Group, fov_mm: float, *, kspace: bool
+) -> None:
     acq = res.acquisition
-    _put(g, "kspace", acq.kspace, "a.u.", "recorded spokes at their nominal coordinates")
+    if kspace:
+        _put(g, "kspace", acq.kspace, "a.u.", "recorded spokes at their nominal coordinates")
     _put_image(g, "image", res.image, "reconstruction of the recorded spokes", grid, fov_mm)
     _put(g, "rotation", acq.rotation_hat, "1", "rotation the FOV was updated with, per spoke")
     _put(g, "translation_mm", acq.translation_hat_mm, "mm", "translation of the FOV update")
@@ -285,7 +298,7 @@ def _write_estimator(g: h5py.Group, res: Any, grid: h5py.Group, fov_mm: float) -
     g.attrs["nrmse"] = res.nrmse
     g.attrs["ssim"] = res.ssim
     if res.hybrid is not None:
-        _write_hybrid(g.create_group("hybrid"), res.hybrid, grid, fov_mm)
+        _write_hybrid(g.create_group("hybrid"), res.hybrid, grid, fov_mm, kspace=kspace)
 
 
 def _slice_residuals(run: RunResult) -> dict[str, str]:

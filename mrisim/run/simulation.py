@@ -128,6 +128,8 @@ class RunInfo:
         The thermal noise asked for (an image SNR or a k-space sigma; at most one).
     ismrmrd, nifti : bool
         Whether the results include ISMRMRD files and NIfTI images.
+    coil_kspace : bool
+        Whether ``results.h5`` keeps every coil's k-space (with coils).
     """
 
     name: str
@@ -139,6 +141,7 @@ class RunInfo:
     noise_sigma: float | None = None
     ismrmrd: bool = False
     nifti: bool = False
+    coil_kspace: bool = False
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ results.h5, the comparison figure, the CLI and sweeps; and the single-coil defau
 import copy
 import csv
 import json
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -108,6 +109,19 @@ def test_metrics_json_results_h5_and_figure(receive_run, tmp_path):
     assert set(HYBRID_COLUMNS) <= set(back.to_row())
     assert "hyb NRMSE" in metrics_table({"static": back})
     with h5py.File(out / "results.h5") as f:
+        # with coils, no k-space unless the scenario asks for it (output.coil_kspace)
+        assert not f.attrs["kspace_stored"]
+        assert "kspace" not in f["gold"] and "kspace" not in f["estimators/none"]
+        assert "reacquired_kspace" not in f["estimators/none/hybrid"]
+    info = replace(receive_run.inputs.info, coil_kspace=True)
+    asked = replace(receive_run, inputs=replace(receive_run.inputs, info=info))
+    write_run(asked, tmp_path / "asked")
+    with h5py.File(tmp_path / "asked" / "results.h5") as f:
+        assert f.attrs["kspace_stored"]
+        np.testing.assert_array_equal(f["gold/kspace"][()], receive_run.gold_kspace)
+        np.testing.assert_array_equal(
+            f["estimators/none/kspace"][()], receive_run.estimators["none"].acquisition.kspace
+        )
         assert f["receive/maps"].shape == (4, 48, 48)
         assert f["receive"].attrs["combination"] == "sense"
         assert f["receive/noise_floor"].attrs["nrmse"] == receive_run.noise_floor.nrmse
