@@ -5,6 +5,7 @@ sweep resumes to the table an uninterrupted one writes."""
 import copy
 import csv
 import math
+from pathlib import Path
 
 import pytest
 import yaml
@@ -12,6 +13,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mrisim.cli import main
+from mrisim.run import folder
 
 TINY = {
     "name": "prop",
@@ -184,7 +186,21 @@ class Misbehaving:
 )
 @example(method="reset", how="raise", at=0)  # harmful: the one reset raises
 @example(method="reset", how="raise", at=1)  # harmless: reset is called once
-def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, method, how, at):
+def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, monkeypatch, method, how, at):
+    # The figures are drawn end to end for failing estimators in test_faults.py; here they are
+    # only checked to leave the failed estimator out (drawing them was most of this test's time).
+    figures = []
+
+    def figure(name):
+        def stub(path, *args, **kwargs):
+            labels = set(args[1] if name == "comparison" else args[3])
+            figures.append((name, labels))
+            Path(path).write_bytes(b"")
+
+        return stub
+
+    monkeypatch.setattr(folder, "comparison_figure", figure("comparison"))
+    monkeypatch.setattr(folder, "pose_figure", figure("poses"))
     (tmp_path / "misbehaving_plugin.py").write_text(PLUGIN)
     data = copy.deepcopy(TINY)
     data["estimators"] = [
@@ -205,10 +221,13 @@ def test_a_misbehaving_plugin_costs_only_itself(tmp_path, capsys, method, how, a
         or (method == "update" and how == "write")
         or (method == "predict" and how in ("nan", "shift_nan", "reflect", "wrong_type"))
     )
+    drawn = {"comparison": {"Misbehaving", "static"}, "poses": {"oracle", "Misbehaving", "static"}}
     if not harmful:  # what reset and update return is ignored; predict has no sample to write
         assert status == 0, err
+        assert figures == list(drawn.items())
         return
     assert status == 1, err
+    assert figures == [(name, labels - {"Misbehaving"}) for name, labels in drawn.items()]
     assert len(err) == 1 and "estimator 'Misbehaving' failed" in err[0]
     metrics = yaml.safe_load((out / "metrics.json").read_text())["estimators"]
     assert set(metrics["Misbehaving"]) == {"error"}
