@@ -23,7 +23,8 @@ Layout (lengths in mm, times in s, k in cycles/mm):
 - ``gold/``: ``kspace``, ``image`` (complex, img[y, x]); k-space is
   (n_spokes, n_readout), or (n_coils, n_spokes, n_readout) with coils. With
   coils every k-space dataset (``gold/kspace``, ``estimators/NAME/kspace``,
-  ``hybrid/reacquired_kspace``) is written only when the scenario asks for it
+  ``hybrid/reacquired_kspace``) and what reconstructs it (``hybrid/kx``,
+  ``ky``, ``weights``) is written only when the scenario asks for it
   (``output.coil_kspace: true``): the root attribute ``kspace_stored`` says
   whether it was
 - ``estimators/NAME/``: ``kspace``, ``image``, ``rotation``, ``translation_mm``,
@@ -198,7 +199,7 @@ def _write_hybrid(
     g: h5py.Group, hybrid: HybridResult, grid: h5py.Group, fov_mm: float, *, kspace: bool
 ) -> None:
     """An estimator's ``hybrid/`` group (layout in the module docstring); ``kspace``: with the
-    reacquired spokes' k-space."""
+    reacquired spokes' k-space and the moved spokes' coordinates and weights."""
     _put_image(g, "image", hybrid.image, "hybrid (prospective + retrospective) image", grid, fov_mm)
     _put(g, "rotation", hybrid.rotations, "1", "retrospective rotation estimate per spoke")
     _put(g, "translation_mm", hybrid.translations_mm, "mm", "retrospective translation estimate")
@@ -211,9 +212,10 @@ def _write_hybrid(
         "shift applied prospectively",
     )
     _put(g, "spoke_times_s", hybrid.spoke_times_s, "s", "times of the spokes reconstructed")
-    _put(g, "kx", hybrid.kx, "cycles/mm", "kx of the corrected (moved) spokes")
-    _put(g, "ky", hybrid.ky, "cycles/mm", "ky of the corrected (moved) spokes")
-    _put(g, "weights", hybrid.weights, "(cycles/mm)^2", "density weights of the moved spokes")
+    if kspace:  # what reconstructs the k-space: of no use without it
+        _put(g, "kx", hybrid.kx, "cycles/mm", "kx of the corrected (moved) spokes")
+        _put(g, "ky", hybrid.ky, "cycles/mm", "ky of the corrected (moved) spokes")
+        _put(g, "weights", hybrid.weights, "(cycles/mm)^2", "density weights of the moved spokes")
     res = hybrid.residual
     _put(
         g, "residual_in_plane_rad", res.in_plane_rad, "rad", "in-plane residual rotation corrected"

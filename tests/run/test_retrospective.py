@@ -112,7 +112,8 @@ def test_metrics_json_results_h5_and_figure(receive_run, tmp_path):
         # with coils, no k-space unless the scenario asks for it (output.coil_kspace)
         assert not f.attrs["kspace_stored"]
         assert "kspace" not in f["gold"] and "kspace" not in f["estimators/none"]
-        assert "reacquired_kspace" not in f["estimators/none/hybrid"]
+        assert not {"reacquired_kspace", "kx", "ky", "weights"} & set(f["estimators/none/hybrid"])
+        assert f["estimators/none/hybrid/residual_in_plane_rad"].shape == (76,)
     info = replace(receive_run.inputs.info, coil_kspace=True)
     asked = replace(receive_run, inputs=replace(receive_run.inputs, info=info))
     write_run(asked, tmp_path / "asked")
@@ -121,6 +122,9 @@ def test_metrics_json_results_h5_and_figure(receive_run, tmp_path):
         np.testing.assert_array_equal(f["gold/kspace"][()], receive_run.gold_kspace)
         np.testing.assert_array_equal(
             f["estimators/none/kspace"][()], receive_run.estimators["none"].acquisition.kspace
+        )
+        np.testing.assert_array_equal(
+            f["estimators/none/hybrid/kx"][()], receive_run.estimators["none"].hybrid.kx
         )
         assert f["receive/maps"].shape == (4, 48, 48)
         assert f["receive"].attrs["combination"] == "sense"
