@@ -123,6 +123,11 @@ BUILTINS: dict[str, BuiltinEstimator] = {
         "mrisim.estimators.hankel.identified_params:HankelKalmanParams",
         "the Hankel window's model realised (Ho-Kalman) and driving a Kalman predictor",
     ),
+    "ensemble": BuiltinEstimator(
+        "mrisim.estimators.ensemble:EnsembleEstimator",
+        "mrisim.estimators.ensemble:EnsembleParams",
+        "online mixing of estimators (fixed share or Hedge) with a regret bound",
+    ),
 }
 
 
