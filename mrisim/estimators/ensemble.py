@@ -201,7 +201,7 @@ class ExpertWeights:
         return w / w.sum()
 
     def update(self, losses: ArrayLike) -> None:
-        """Score one round: ``losses`` (N,) in [0, 1], of the predictions made with :meth:`weights`."""
+        """Score one round: the losses (N,) in [0, 1] of the predictions with :meth:`weights`."""
         loss = np.clip(np.asarray(losses, dtype=np.float64).reshape(self.n), 0.0, 1.0)
         w = self.weights()
         self.mixture_loss += float(w @ loss)
@@ -213,9 +213,7 @@ class ExpertWeights:
         self.rounds += 1
 
 
-def combine_poses(
-    rotations: ArrayLike, translations_mm: ArrayLike, weights: ArrayLike
-) -> Pose:
+def combine_poses(rotations: ArrayLike, translations_mm: ArrayLike, weights: ArrayLike) -> Pose:
     """The weighted chordal L2 mean rotation and the weighted mean translation."""
     w = np.asarray(weights, dtype=np.float64)
     rot = Rotation.from_matrix(np.asarray(rotations, dtype=np.float64)).mean(weights=w)
@@ -403,4 +401,3 @@ class EnsembleEstimator:
         return combine_poses(
             [q.rotation for q in poses], [q.translation_mm for q in poses], w[keep]
         )
-
