@@ -11,7 +11,8 @@ Losses. After each sample ``k`` every member predicts the pose at
 ``t_k + h period`` for each scored horizon ``h`` (``horizons``, in sample
 periods; by default the one of the tracker's latency, ``round(latency /
 period)``, at least 1). When the sample of that slot arrives, the prediction
-is scored against the sample's rigid fit (:mod:`~mrisim.estimators.rigid_fit`)
+is scored against the sample's pose (the weighted least-squares fit of a
+complete sample, the rigid fit of :mod:`~mrisim.estimators.rigid_fit` of a partial one)
 with the bounded loss
 
     l = min(1, (angle / loss_scale_deg + |d_err| / loss_scale_mm) / 2)   in [0, 1]
@@ -67,13 +68,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import Field, field_validator
-from scipy.spatial.transform import Rotation
 
 from mrisim.config import Int, PositiveFloat
 from mrisim.estimators.params import EstimatorParams
 from mrisim.estimators.rigid_fit import rigid_fit
 from mrisim.estimators.spec import EstimatorSpec, build_estimator
 from mrisim.geometry.pose import Pose
+from mrisim.geometry.so3 import project_to_so3
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
 __all__ = [
@@ -99,6 +100,9 @@ DEFAULT_MEMBERS: tuple[dict, ...] = (
 )
 
 Mixing = Literal["hedge", "fixed_share"]
+
+#: Prediction times closer than this are the same time (s).
+_SAME_TIME_S = 1e-9
 
 
 def hedge_learning_rate(n_experts: int, round_index: int) -> float:
@@ -214,11 +218,16 @@ class ExpertWeights:
 
 
 def combine_poses(rotations: ArrayLike, translations_mm: ArrayLike, weights: ArrayLike) -> Pose:
-    """The weighted chordal L2 mean rotation and the weighted mean translation."""
+    """The weighted chordal L2 mean rotation and the weighted mean translation.
+
+    The chordal L2 mean is the rotation nearest (Frobenius) to the weighted
+    mean of the matrices, its projection onto SO(3) (what scipy's
+    ``Rotation.mean`` computes from quaternions).
+    """
     w = np.asarray(weights, dtype=np.float64)
-    rot = Rotation.from_matrix(np.asarray(rotations, dtype=np.float64)).mean(weights=w)
-    d = w @ np.asarray(translations_mm, dtype=np.float64) / w.sum()
-    return Pose(rot.as_matrix(), d)
+    w = w / w.sum()
+    rot = project_to_so3(np.einsum("i,ijk->jk", w, np.asarray(rotations, dtype=np.float64)))
+    return Pose(rot, w @ np.asarray(translations_mm, dtype=np.float64))
 
 
 def pose_loss(
@@ -229,9 +238,12 @@ def pose_loss(
     scale_deg: float,
     scale_mm: float,
 ) -> NDArray[np.float64]:
-    """``min(1, (angle / scale_deg + |d - d_ref| / scale_mm) / 2)`` of each pose (n,)."""
-    rel = np.einsum("ji,njk->nik", reference.rotation, np.asarray(rotations))
-    angle_deg = np.degrees(Rotation.from_matrix(rel).magnitude())
+    """``min(1, (angle / scale_deg + |d - d_ref| / scale_mm) / 2)`` of each pose (n,).
+
+    The angle between two rotations is ``2 arcsin(|R_a - R_b|_F / (2 sqrt 2))``.
+    """
+    chord = np.linalg.norm(np.asarray(rotations) - reference.rotation, axis=(1, 2))
+    angle_deg = np.degrees(2.0 * np.arcsin(np.minimum(chord / (2.0 * math.sqrt(2.0)), 1.0)))
     shift = np.linalg.norm(np.asarray(translations_mm) - reference.translation_mm, axis=1)
     return np.minimum(1.0, 0.5 * (angle_deg / scale_deg + shift / scale_mm))
 
@@ -315,6 +327,7 @@ class EnsembleEstimator:
         self._setup: TrackerSetup | None = None
         self.weights: dict[int, ExpertWeights] = {}
         self._pending: dict[int, list[tuple[int, NDArray, NDArray]]] = {}
+        self._poses: dict[float, list[Pose]] = {}
         self._t_first: float | None = None
         self._t_newest: float | None = None
         self._last_slot = -1
@@ -322,6 +335,8 @@ class EnsembleEstimator:
     def reset(self, setup: TrackerSetup) -> None:
         """Reset every member; forget the weights and the pending predictions."""
         self._setup = setup
+        # the weighted least-squares fit of a complete sample, x = pinv(W B) W y
+        self._fit_matrix = np.linalg.pinv(setup.observation_matrix / setup.noise_sigma[:, None])
         for member in self.members:
             member.reset(setup)
         p = self.params
@@ -333,6 +348,7 @@ class EnsembleEstimator:
             for h in horizons
         }
         self._pending = {}
+        self._poses: dict[float, list[Pose]] = {}
         self._t_first = None
         self._t_newest = None
         self._last_slot = -1
@@ -357,8 +373,13 @@ class EnsembleEstimator:
         self._score(slot, np.asarray(sample.y, dtype=np.float64))
         for member in self.members:
             member.update(sample)
+        # the members' poses at the scored times, kept until the next update: predict()
+        # reuses them when asked for the same time (the contract: predicting changes nothing)
+        self._poses = {}
         for h in self.weights:
-            poses = [member.predict(t_s + h * setup.period_s) for member in self.members]
+            t_h = t_s + h * setup.period_s
+            poses = [member.predict(t_h) for member in self.members]
+            self._poses[t_h] = poses
             rot = np.array([q.rotation for q in poses])
             d = np.array([q.translation_mm for q in poses])
             self._pending.setdefault(slot + h, []).append((h, rot, d))
@@ -372,13 +393,24 @@ class EnsembleEstimator:
         due = self._pending.pop(slot, None)
         if not due or not np.isfinite(y).any():
             return
-        fit = rigid_fit(y, setup.points_mm, setup.vectors, setup.noise_sigma)
-        if fit is None:
+        reference = self._reference_fit(y)
+        if reference is None:
             return
         p = self.params
         for h, rot, d in due:
-            loss = pose_loss(rot, d, fit.pose, scale_deg=p.loss_scale_deg, scale_mm=p.loss_scale_mm)
+            loss = pose_loss(
+                rot, d, reference, scale_deg=p.loss_scale_deg, scale_mm=p.loss_scale_mm
+            )
             self.weights[h].update(loss)
+
+    def _reference_fit(self, y: NDArray[np.float64]) -> Pose | None:
+        """The sample's pose: the weighted affine fit if complete, else its rigid fit."""
+        setup = self._setup
+        assert setup is not None
+        if np.isfinite(y).all():
+            return Pose.from_state_vector(self._fit_matrix @ (y / setup.noise_sigma))
+        fit = rigid_fit(y, setup.points_mm, setup.vectors, setup.noise_sigma)
+        return None if fit is None else fit.pose
 
     def member_weights(self, t_s: float) -> NDArray[np.float64]:
         """The weights a prediction for ``t_s`` uses: those of the nearest scored horizon."""
@@ -395,7 +427,11 @@ class EnsembleEstimator:
         """The weighted mean of the members' poses at ``t_s`` (members of weight ~0 skipped)."""
         w = self.member_weights(t_s)
         keep = np.flatnonzero(w > 1e-12 * w.max())
-        poses = [self.members[i].predict(t_s) for i in keep]
+        known = next((v for t, v in self._poses.items() if abs(t - t_s) <= _SAME_TIME_S), None)
+        if known is not None:
+            poses = [known[i] for i in keep]
+        else:
+            poses = [self.members[i].predict(t_s) for i in keep]
         if len(poses) == 1:
             return poses[0]
         return combine_poses(

@@ -18,7 +18,6 @@ from mrisim.estimators.ensemble import (
     hedge_regret_bound,
 )
 from mrisim.geometry.pose import Pose
-from mrisim.geometry.so3 import project_to_so3
 from mrisim.tracker.samples import TrackerSample, TrackerSetup, default_points_mm, default_vectors
 
 # The constructed case: expert 0 is best in the first half, expert 1 in the second.
@@ -97,9 +96,9 @@ def test_combined_pose_is_the_projected_weighted_mean():
     trans = rng.normal(size=(3, 3))
     w = np.array([0.2, 0.5, 0.3])
     pose = combine_poses(rots, trans, w)
-    # the chordal L2 mean: the rotation nearest the weighted mean matrix (SVD projection)
+    # the chordal L2 mean, by scipy's quaternion method
     np.testing.assert_allclose(
-        pose.rotation, project_to_so3(np.einsum("i,ijk->jk", w, rots)), atol=1e-12
+        pose.rotation, Rotation.from_matrix(rots).mean(weights=w).as_matrix(), atol=1e-12
     )
     np.testing.assert_allclose(pose.translation_mm, w @ trans, atol=1e-12)
 
@@ -152,8 +151,10 @@ def test_ensemble_moves_to_the_member_that_became_best():
         seen.append(est.member_weights(s.t_s + period)[1])
     weights = est.weights[1]
     assert weights.rounds == 199  # every sample after the first scores the one-step prediction
-    # loss of the biased member: (0.4 mm / 0.5 mm) / 2 = 0.4, of the other ~0
-    assert weights.cumulative_losses == pytest.approx([0.4 * 100, 0.4 * 99], abs=0.6)
+    # loss of the biased member: (0.4 mm / 0.5 mm) / 2 = 0.4, of the other ~0 (the
+    # reference fit's noise adds about the same to both): a is biased for 100 rounds, b for 99
+    cum = weights.cumulative_losses
+    assert 40.0 <= cum[0] <= 41.5 and cum[0] - cum[1] == pytest.approx(0.4, abs=0.05)
     assert seen[90] < 0.05 and seen[150] > 0.95
     pose = est.predict(samples[-1].t_s + period)
     assert abs(pose.translation_mm[0]) < 0.02
