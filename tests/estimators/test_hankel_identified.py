@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
 
+from mrisim.estimators.hankel.estimator import HankelEstimator
 from mrisim.estimators.hankel.identified import HankelKalmanEstimator, _stabilised, ho_kalman
 from mrisim.testing import check_estimator
+from mrisim.tracker.samples import TrackerSample, TrackerSetup, observation_matrix
 
 
 def _lti_trajectory(n_t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -87,3 +91,96 @@ def test_noisy_ramp_keeps_its_velocity() -> None:
 
 def test_hankel_kalman_passes_check_estimator() -> None:
     check_estimator(HankelKalmanEstimator, params={"window": 10})
+
+
+# -- fast motion with a precise tracker (the optical-marker geometry) ---------------------
+
+_PERIOD_S = 0.0125  # 80 Hz
+_ROW_SIGMA = np.concatenate([[0.01, 0.01, 0.03], np.full(9, 1.75e-4)])  # one point, 3 axes
+
+
+def _fast_nods(t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Raised-cosine nods of 2-3 deg in 0.35-0.5 s with mm shifts: rotations and translations."""
+    rv, d = np.zeros((t_s.size, 3)), np.zeros((t_s.size, 3))
+    for onset, dur, axis, amp, shift in [
+        (0.6, 0.4, [1, 0, 0], 3.0, [0, 1.5, 0.8]),
+        (1.3, 0.5, [0, 0, 1], -2.0, [1.0, 0.5, 0]),
+    ]:
+        u = t_s - onset
+        s = np.where((u >= 0) & (u <= dur), 0.5 * (1 - np.cos(2 * np.pi * u / dur)), 0.0)
+        rv += np.radians(amp) * s[:, None] * np.array(axis, float)
+        d += s[:, None] * np.array(shift, float)
+    return Rotation.from_rotvec(rv).as_matrix(), d
+
+
+def _optical_data(duration_s: float, seed: int = 0):
+    p0, v0 = np.array([[0.0], [95.0], [40.0]]), np.eye(3)
+    setup = TrackerSetup(p0, v0, 0.01, 1.75e-4, _PERIOD_S, _PERIOD_S, row_sigma=_ROW_SIGMA)
+    t = np.arange(0.0, duration_s, _PERIOD_S)
+    rot, d = _fast_nods(t)
+    b = observation_matrix(p0, v0)
+    rng = np.random.default_rng(seed)
+    samples = [
+        TrackerSample(
+            t[k],
+            t[k],
+            b @ np.concatenate([rot[k].reshape(9, order="F"), d[k]])
+            + rng.normal(size=12) * _ROW_SIGMA,
+        )
+        for k in range(t.size)
+    ]
+    return setup, samples
+
+
+def _mean_errors(estimator, setup, samples, horizons, warm_s=0.5):
+    """Mean rotation (deg) and translation (mm) errors ``h`` periods past each sample."""
+    estimator.reset(setup)
+    errors = {h: ([], []) for h in horizons}
+    for s in samples:
+        estimator.update(s)
+        if s.t_s < warm_s:
+            continue
+        for h in horizons:
+            t = s.t_s + h * _PERIOD_S
+            rot, d = _fast_nods(np.array([t]))
+            pose = estimator.predict(t)
+            rel = Rotation.from_matrix(rot[0].T @ pose.rotation)
+            errors[h][0].append(np.degrees(rel.magnitude()))
+            errors[h][1].append(np.linalg.norm(pose.translation_mm - d[0]))
+    return {h: (np.mean(r), np.mean(t)) for h, (r, t) in errors.items()}
+
+
+def test_realisation_weights_the_precise_rotation() -> None:
+    """The root cause: realised on raw [vec(R); d], the order cut drops the rotation's motion.
+
+    A window of the nod's onset (x exact plus the static fit's noise): the model's one-step
+    prediction of the window from its own least-squares states is far off for the raw
+    realisation (the old one) and close for the centred, noise-scaled one.
+    """
+    setup, _ = _optical_data(0.1)
+    est = HankelKalmanEstimator()
+    est.reset(setup)
+    t = np.arange(0.375, 0.76, _PERIOD_S)
+    rot, d = _fast_nods(t)
+    x = np.vstack([np.array([r.reshape(9, order="F") for r in rot]).T, d.T])
+    x = x + np.random.default_rng(1).normal(size=x.shape) * est._parameter_sigma[:, None]
+
+    def one_step_error(model):
+        z = np.linalg.lstsq(model.c, x - model.offset[:, None], rcond=None)[0]
+        ahead = model.offset[:, None] + model.c @ model.a @ z[:, :-1]
+        return np.abs(ahead[:9] - x[:9, 1:]).max()  # rotation entries
+
+    raw = ho_kalman(x, block_rows=15, max_order=3, order_tol=1e-4)
+    assert one_step_error(raw) > 0.1  # about 2 on this window: entries of a rotation are <= 1
+    assert one_step_error(est._realise(x)) < 0.01
+
+
+@pytest.mark.slow
+def test_fast_motion_with_the_optical_preset_within_1_5_hankel() -> None:
+    setup, samples = _optical_data(2.0)
+    horizons = (1, 2, 4)
+    hk = _mean_errors(HankelKalmanEstimator(), setup, samples, horizons)
+    ref = _mean_errors(HankelEstimator(), setup, samples, horizons)
+    for h in horizons:
+        assert hk[h][0] <= 1.5 * ref[h][0], (h, hk[h], ref[h])
+        assert hk[h][1] <= 1.5 * ref[h][1], (h, hk[h], ref[h])

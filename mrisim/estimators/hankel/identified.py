@@ -40,11 +40,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import schur
+from scipy.stats import chi2
 
 from mrisim.estimators.hankel.estimator import HankelEstimator
 from mrisim.estimators.hankel.identified_params import HankelKalmanParams
 from mrisim.estimators.hankel.params import HankelParams
 from mrisim.geometry.pose import Pose
+from mrisim.tracker.samples import TrackerSetup
 
 __all__ = ["HankelKalmanEstimator", "ho_kalman", "IdentifiedModel"]
 
@@ -56,6 +58,8 @@ class IdentifiedModel:
     ----------
     a : ndarray, shape (n, n)
     c : ndarray, shape (p, n)
+    offset : ndarray, shape (p,)
+        ``x(k) = offset + C z(k)`` (zero for :func:`ho_kalman`'s own models).
     states : ndarray, shape (n, k)
         ``S_n^(1/2) V_n^T``: the realisation's state at each of the first ``k``
         times of the data.
@@ -69,8 +73,10 @@ class IdentifiedModel:
         c: NDArray[np.float64],
         states: NDArray[np.float64],
         singular_values: NDArray[np.float64],
+        offset: NDArray[np.float64] | None = None,
     ) -> None:
         self.a, self.c, self.states, self.singular_values = a, c, states, singular_values
+        self.offset = np.zeros(c.shape[0]) if offset is None else offset
 
     @property
     def order(self) -> int:
@@ -187,25 +193,60 @@ class HankelKalmanEstimator(HankelEstimator):
         super()._reset_state()
         self._model_cache = (-1, None)
 
+    def reset(self, setup: TrackerSetup) -> None:
+        """As ``hankel``; also the static fit's standard deviation of each of the 12 parameters."""
+        super().reset(setup)
+        bw = setup.observation_matrix / setup.noise_sigma[:, None]
+        self._parameter_sigma = np.sqrt(np.diag(np.linalg.pinv(bw.T @ bw)))
+
     def identified(self) -> tuple[IdentifiedModel, NDArray[np.float64]] | None:
         """The newest window's realised model and its filtered state at the newest sample."""
         if self._model_cache[0] == self._n_slots:
             return self._model_cache[1]
         out = None
         if self._setup is not None and self._solvable():
-            x = self._solve(1)[:, : self.window + 1]
-            p = self.params
-            model = ho_kalman(
-                x, block_rows=self._rows, max_order=p.max_order, order_tol=p.order_tol
-            )
+            solved = self._solve(1)
+            x, x_next = solved[:, : self.window + 1], solved[:, self.window + 1]
+            model = self._realise(x)
             if model is not None:
-                z = self._filter(model)
-                if z is not None and np.all(np.isfinite(z)):
-                    out = (model, z)
+                filtered = self._filter(model)
+                if filtered is not None and np.all(np.isfinite(filtered[0])):
+                    z, p_z, q = filtered
+                    out = (model, z) if self._agrees(model, z, p_z, q, x_next) else None
         self._model_cache = (self._n_slots, out)
         return out
 
-    def _filter(self, model: IdentifiedModel) -> NDArray[np.float64] | None:
+    def _realise(self, x: NDArray[np.float64]) -> IdentifiedModel | None:
+        """Ho-Kalman on the window centred on its mean and scaled by each parameter's noise.
+
+        ``x = [vec(R); d]`` mixes units and precisions: the rotation entries
+        are near one and move by 1e-2, the translation moves by millimetres,
+        and a tracker with precise orientation vectors measures the rotation
+        entries far better than the translation. Realised on ``x`` itself, the
+        constant rotation and the translation fill the leading singular
+        values and the order cut drops the rotation's motion, which the
+        Kalman filter then weights by ``1 / sigma^2`` through a model that
+        cannot represent it. Centred (the constant is the offset) and divided
+        by the static fit's standard deviation of each parameter, every
+        channel counts by its signal-to-noise ratio.
+        """
+        p = self.params
+        offset = x.mean(axis=1)
+        scale = self._parameter_sigma[:, None]
+        model = ho_kalman(
+            (x - offset[:, None]) / scale,
+            block_rows=self._rows,
+            max_order=p.max_order,
+            order_tol=p.order_tol,
+        )
+        if model is None:
+            return None
+        c = scale * model.c
+        return IdentifiedModel(model.a, c, model.states, model.singular_values, offset)
+
+    def _filter(
+        self, model: IdentifiedModel
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
         """Kalman filter (information form) of the window's measured samples; state at its end."""
         a, c = model.a, model.c
         n = model.order
@@ -220,7 +261,7 @@ class HankelKalmanEstimator(HankelEstimator):
         z = z_seq[:, 0].copy()
         spread = np.atleast_2d(np.cov(z_seq)) if z_seq.shape[1] > 1 else np.eye(n)
         p = spread + q
-        ys = np.asarray(self._ys, dtype=np.float64)
+        ys = np.asarray(self._ys, dtype=np.float64) - self._b @ model.offset
         finite = np.isfinite(ys)
         complete = finite.all(axis=1)
         eye = np.eye(n)
@@ -243,7 +284,38 @@ class HankelKalmanEstimator(HankelEstimator):
                 return None
             p = 0.5 * (p + p.T)
             z = z + p @ (hw @ y_ok - hwh @ z)
-        return z
+        return z, p, q
+
+    def _agrees(
+        self,
+        model: IdentifiedModel,
+        z: NDArray[np.float64],
+        p_z: NDArray[np.float64],
+        q: NDArray[np.float64],
+        x_next: NDArray[np.float64],
+    ) -> bool:
+        """Whether the model's one-step prediction lies within its covariance of the inpainting.
+
+        The guard: with ``e = B (x_model(t+1) - x_inpainted(t+1))`` and ``S = B C (A P A^T
+        + Q) C^T B^T + diag(sigma^2)`` (the predicted covariance of the next sample),
+        the model is used when ``e^T S^-1 e`` is below the ``guard_probability``
+        quantile of the chi-square distribution with one degree per row; otherwise
+        the prediction falls back to the Hankel inpainting. Off with ``guard_probability: null``.
+        """
+        prob = self.params.guard_probability
+        if prob is None or not np.all(np.isfinite(x_next)):
+            return True
+        a, c = model.a, model.c
+        setup = self._setup
+        assert setup is not None
+        bc = self._b @ c
+        s = bc @ (a @ p_z @ a.T + q) @ bc.T + np.diag(setup.noise_sigma**2)
+        e = self._b @ (model.offset + c @ (a @ z) - x_next)
+        try:
+            d2 = float(e @ np.linalg.solve(s, e))
+        except np.linalg.LinAlgError:
+            return False
+        return d2 <= chi2.ppf(prob, e.size)
 
     def predict(self, t_s: float) -> Pose:
         """Pose at ``t_s``: ``C A^h z(t)`` of the identified model; static fit during warm-up."""
@@ -256,7 +328,7 @@ class HankelKalmanEstimator(HankelEstimator):
         model, z = ident
         if h > 0:
             z = np.linalg.matrix_power(model.a, h) @ z
-        state = model.c @ z
+        state = model.offset + model.c @ z
         if not np.all(np.isfinite(state)):
             return super().predict(t_s)
         return Pose.from_state_vector(state)

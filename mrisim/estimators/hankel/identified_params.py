@@ -29,6 +29,13 @@ class HankelKalmanParams(HankelParams):
     block_rows: Int | None = Field(
         None, ge=2, description="block rows of the realisation's Hankel matrix; default w // 2"
     )
+    guard_probability: PositiveFloat | None = Field(
+        0.999,
+        lt=1.0,
+        description="fall back to the Hankel inpainting where the model's one-step prediction "
+        "lies beyond this chi-square quantile of its covariance from the inpainted sample; "
+        "null never",
+    )
     process_noise_floor: PositiveFloat = Field(
         1e-12,
         le=1.0,
