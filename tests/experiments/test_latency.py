@@ -78,6 +78,24 @@ def test_no_regret_by_hand() -> None:
     assert out["meets_target"] == ["b"]
     assert out["worst"]["a"]["ratio"] == pytest.approx(2.0)
     assert out["wins"] == {"a": 1, "b": 1, "c": 0}
+    assert out["missed"] == {"a": 1, "b": 0, "c": 2}  # a: translation 2x; c: 3x and 1.5x
+
+
+def test_a_cell_is_met_within_10_percent_or_0_005_of_the_best() -> None:
+    base = {"tracker": "t", "trace": "x", "role": "recording", "latency_spokes": 1}
+    values = {  # rotation deg, translation mm; the bests are 0.001 deg and 1.0 mm
+        "best": (0.001, 1.0),
+        "near": (0.0059, 1.0999),  # 5.9x the best rotation but 0.0049 deg off; 9.99% off
+        "far": (0.0061, 1.1051),  # 0.0051 deg off; 10.5% and 0.105 mm off
+    }
+    rows = [
+        {**base, "estimator": e, "rot_err_mean_deg": r, "trans_err_mean_mm": t}
+        for e, (r, t) in values.items()
+    ]
+    out = no_regret(rows)
+    assert out["missed"] == {"best": 0, "near": 0, "far": 2}
+    assert out["meets_target"] == ["best", "near"]
+    assert out["worst"]["near"]["ratio"] == pytest.approx(5.9)
 
 
 def test_a_failed_cell_is_the_worst_ratio() -> None:

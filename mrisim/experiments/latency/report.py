@@ -10,10 +10,23 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["write_rows_csv", "no_regret", "step_ratios", "section_markdown", "TARGET_RATIO"]
+__all__ = [
+    "write_rows_csv",
+    "no_regret",
+    "cell_met",
+    "step_ratios",
+    "section_markdown",
+    "TARGET_RATIO",
+    "ABSOLUTE_TOLERANCE",
+]
 
-#: An estimator within this factor of the best in every cell is a no-regret default.
-TARGET_RATIO = 1.05
+#: The no-regret criterion, stated once: a cell is met by an estimator within this factor
+#: of the cell's best ...
+TARGET_RATIO = 1.10
+
+#: ... or within this much of it (deg for rotation, mm for translation), so that
+#: sub-micrometre differences on a still head do not count.
+ABSOLUTE_TOLERANCE = {"rotation": 0.005, "translation": 0.005}
 
 _METRICS = {"rotation": "rot_err_mean_deg", "translation": "trans_err_mean_mm"}
 
@@ -47,12 +60,20 @@ def _ratio(value: float, best: float) -> float:
     return value / best
 
 
+def cell_met(value: float, best: float, metric: str) -> bool:
+    """The no-regret criterion: within :data:`TARGET_RATIO` of ``best`` or
+    :data:`ABSOLUTE_TOLERANCE` of it (a non-finite value never meets it)."""
+    value = _finite_or_inf(value)
+    return value <= TARGET_RATIO * best or value - best <= ABSOLUTE_TOLERANCE[metric]
+
+
 def no_regret(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """Each estimator's worst ratio to the best over the evaluation cells, and its wins.
+    """Each estimator's worst ratio to the best over the evaluation cells, its misses and wins.
 
     A cell is one (tracker, trace, latency, metric) outside the tuning
     recording; the ratio is the estimator's mean error over the least mean
-    error of any estimator in that cell.
+    error of any estimator in that cell. A cell is missed where the estimator
+    fails :func:`cell_met`; an estimator that misses none meets the target.
     """
     cells: dict[tuple, dict[str, float]] = defaultdict(dict)
     for r in rows:
@@ -64,11 +85,13 @@ def no_regret(rows: list[dict[str, Any]]) -> dict[str, Any]:
     estimators = sorted({e for c in cells.values() for e in c})
     worst: dict[str, dict[str, Any]] = {}
     wins: dict[str, list[str]] = {e: [] for e in estimators}
+    missed: dict[str, int] = {e: 0 for e in estimators}
     for key, values in cells.items():
         best = _least(values)
         winner = min(values, key=lambda e: _finite_or_inf(values[e]))
         wins[winner].append("/".join(str(k) for k in key))
         for e, v in values.items():
+            missed[e] += not cell_met(v, best, key[3])
             ratio = _ratio(v, best)
             if e not in worst or ratio > worst[e]["ratio"]:
                 worst[e] = {"ratio": ratio, "cell": "/".join(str(k) for k in key)}
@@ -79,10 +102,12 @@ def no_regret(rows: list[dict[str, Any]]) -> dict[str, Any]:
         }
         for e in estimators
     }
-    met = [e for e in estimators if worst[e]["ratio"] <= TARGET_RATIO]
-    best_compromise = min(estimators, key=lambda e: worst[e]["ratio"])
+    met = [e for e in estimators if missed[e] == 0]
+    best_compromise = min(estimators, key=lambda e: (missed[e], worst[e]["ratio"]))
     return {
         "target_ratio": TARGET_RATIO,
+        "absolute_tolerance": ABSOLUTE_TOLERANCE,
+        "missed": missed,
         "cells": len(cells),
         "worst": worst,
         "worst_by_metric": by_metric,
@@ -162,25 +187,29 @@ def section_markdown(spec: Any, rows: list[dict[str, Any]], summary: dict, folde
                 "",
             ]
     reg = summary["no_regret"]
+    tol = reg["absolute_tolerance"]
     out += [
-        f"No-regret check over {reg['cells']} evaluation cells (target: within "
-        f"{(reg['target_ratio'] - 1) * 100:.0f}% of the best everywhere):",
+        f"No-regret check over {reg['cells']} evaluation cells (a cell is met within "
+        f"{(reg['target_ratio'] - 1) * 100:.0f}% of its best or within "
+        f"{tol['rotation']:g} deg / {tol['translation']:g} mm of it):",
         "",
-        "| estimator | worst ratio | worst rotation | worst translation | where | cells won |",
-        "|---|---|---|---|---|---|",
+        "| estimator | cells missed | worst ratio | worst rotation | worst translation | where "
+        "| cells won |",
+        "|---|---|---|---|---|---|---|",
     ]
     for e in estimators:
         w = reg["worst"][e]
         m = reg["worst_by_metric"][e]
         out.append(
-            f"| {e} | {w['ratio']:.3f} | {m['rotation']:.3f} | {m['translation']:.3f} | "
-            f"{w['cell']} | {reg['wins'][e]} |"
+            f"| {e} | {reg['missed'][e]} | {w['ratio']:.3f} | {m['rotation']:.3f} | "
+            f"{m['translation']:.3f} | {w['cell']} | {reg['wins'][e]} |"
         )
     met = reg["meets_target"]
     out += [
         "",
         ("Meets the target: " + ", ".join(met)) if met else "No estimator meets the target.",
-        f" Best compromise (least worst ratio): `{reg['best_compromise']}`.",
+        f" Best compromise (fewest cells missed, then least worst ratio): "
+        f"`{reg['best_compromise']}`.",
         "",
         "Step time (update + predict, median) relative to the UKF in the same run:",
         "",
