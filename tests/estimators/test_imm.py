@@ -7,12 +7,19 @@ import pytest
 from pydantic import ValidationError
 from scipy.linalg import expm
 
-from mrisim.estimators.filters.imm import ImmEstimator
+from mrisim.estimators import build_estimator
+from mrisim.estimators.filters.imm import ImmEstimator, still_noise_scale
 from mrisim.estimators.filters.params import ImmParams
 from mrisim.motion.components import NodMotion, StepMotion
 from mrisim.motion.model import build_motion
 from mrisim.testing import check_estimator
 from mrisim.tracker.model import TrackerConfig, simulate_tracking
+from mrisim.tracker.samples import (
+    TrackerSample,
+    TrackerSetup,
+    default_points_mm,
+    default_vectors,
+)
 
 
 def _samples(n: int, *, seed: int = 0, amplitude_deg: float = 0.5):
@@ -100,7 +107,8 @@ def _hand_imm(zs, rs, dt, p: ImmParams):
 
 def test_imm_matches_hand_written_imm() -> None:
     setup, samples = _samples(60)
-    params = ImmParams(recentre_deg=None)
+    # the hand-written IMM takes the densities as given (the scaling has its own test)
+    params = ImmParams(recentre_deg=None, still_psd_scaling="absolute")
     est = ImmEstimator(params)
     est.reset(setup)
     ref = ImmEstimator(params)  # only its measurement function (the static fit) is used
@@ -167,3 +175,44 @@ def test_imm_passes_check_estimator(models: list[str]) -> None:
 def test_bad_model_lists_are_refused(models: list[str]) -> None:
     with pytest.raises(ValidationError):
         ImmParams(models=models)
+
+
+def _precise_setup(scale: float = 1.0) -> TrackerSetup:
+    """One point and three axes (the optical preset's geometry) with a precise tracker."""
+    sigma = scale * np.concatenate([[0.01, 0.01, 0.03], np.full(9, 1.75e-4)])
+    return TrackerSetup(
+        np.array([[0.0], [95.0], [40.0]]), np.eye(3), 0.01, 1.75e-4, 0.0125, 0.0125, row_sigma=sigma
+    )
+
+
+def test_still_noise_scale_by_hand() -> None:
+    paper = TrackerSetup(default_points_mm(), default_vectors(), 0.1, 0.01, 0.005, 0.005)
+    assert np.array_equal(still_noise_scale(paper), [1.0, 1.0])  # exactly: results unchanged
+    # every sigma 3x the paper's: every variance of the linear fit 9x
+    three = TrackerSetup(default_points_mm(), default_vectors(), 0.3, 0.03, 0.005, 0.005)
+    np.testing.assert_allclose(still_noise_scale(three), [9.0, 9.0], rtol=1e-9)
+
+
+def test_imm_on_a_still_head_with_a_precise_tracker() -> None:
+    """Scaled with the noise, the still model averages as long as for the paper's tracker."""
+    setup = _precise_setup()
+    rng = np.random.default_rng(3)
+    y0 = setup.observation_matrix @ np.concatenate([np.eye(3).reshape(9, order="F"), np.zeros(3)])
+    samples = [
+        TrackerSample(k * 0.0125, k * 0.0125, y0 + rng.normal(size=12) * setup.noise_sigma)
+        for k in range(160)
+    ]
+    errors = {}
+    for scaling in ("noise", "absolute"):
+        est = build_estimator("imm", {"still_psd_scaling": scaling})
+        est.reset(setup)
+        rot, tr = [], []
+        for k, s in enumerate(samples):
+            est.update(s)
+            if k >= 40:
+                pose = est.predict(s.t_s + 0.0125)
+                rot.append(np.degrees(np.linalg.norm(pose.rotation - np.eye(3)) / np.sqrt(2)))
+                tr.append(np.linalg.norm(pose.translation_mm))
+        errors[scaling] = (np.mean(rot), np.mean(tr))
+    assert errors["noise"][0] < 0.75 * errors["absolute"][0], errors
+    assert errors["noise"][1] < 0.75 * errors["absolute"][1], errors

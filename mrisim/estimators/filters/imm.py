@@ -62,7 +62,13 @@ from mrisim.geometry.pose import Pose
 from mrisim.geometry.so3 import recentre_transform, rotation_from_local
 from mrisim.tracker.samples import TrackerSample, TrackerSetup
 
-__all__ = ["ImmEstimator", "model_transition", "model_process_noise", "mode_generator"]
+__all__ = [
+    "ImmEstimator",
+    "model_transition",
+    "model_process_noise",
+    "mode_generator",
+    "still_noise_scale",
+]
 
 
 def model_transition(model: str, dt_s: float, n_state: int) -> NDArray[np.float64]:
@@ -136,6 +142,38 @@ def _mode_transition(g_key: tuple[float, ...], n: int, dt_key: float) -> NDArray
     return m / m.sum(axis=1, keepdims=True)
 
 
+#: The noise the still densities are given for: the paper's tracker (points mm, vectors).
+REFERENCE_SIGMA_POINTS_MM, REFERENCE_SIGMA_VECTORS = 0.1, 0.01
+
+
+def still_noise_scale(setup: TrackerSetup) -> NDArray[np.float64]:
+    """Ratio (2,) of the static fit's mean variance of the rotation entries and of the
+    translation under the tracker's noise to that under the reference noise, same geometry.
+
+    A random walk's steady-state Kalman gain depends on its density over the
+    measurement variance: scaling the density with the fit's variance keeps the
+    still model's memory (in seconds) what it is for the paper's tracker, so a
+    tracker with 20 times less noise is averaged as long and 20 times less noise
+    remains. Exactly 1 for a tracker with the reference noise.
+    """
+    ref = np.concatenate(
+        [
+            np.full(3 * setup.n_points, REFERENCE_SIGMA_POINTS_MM),
+            np.full(3 * setup.n_vectors, REFERENCE_SIGMA_VECTORS),
+        ]
+    )
+    sigma = np.asarray(setup.noise_sigma)
+    if np.array_equal(sigma, ref):
+        return np.ones(2)
+
+    def variances(s: NDArray[np.float64]) -> NDArray[np.float64]:
+        bw = setup.observation_matrix / s[:, None]
+        cov = np.linalg.pinv(bw.T @ bw)
+        return np.array([np.trace(cov[:9, :9]) / 9.0, np.trace(cov[9:, 9:]) / 3.0])
+
+    return variances(sigma) / variances(ref)
+
+
 class ImmEstimator(KalmanCvEstimator):
     """IMM of a still and a moving head on the static fits (filterpy's IMMEstimator).
 
@@ -146,7 +184,11 @@ class ImmEstimator(KalmanCvEstimator):
     models : list of {"still", "cv", "ca"}
         The models mixed; default ``[still, cv]``.
     still_psd_rotation_rad2_s, still_psd_translation_mm2_s : float
-        Random-walk spectral densities of the still model (rad^2/s, mm^2/s).
+        Random-walk spectral densities of the still model (rad^2/s, mm^2/s), for a
+        tracker with the paper's noise.
+    still_psd_scaling : {"noise", "absolute"}
+        ``noise`` (default): the densities scaled with the tracker's noise
+        (:func:`still_noise_scale`); ``absolute``: as given.
     accel_psd_rotation_rad2_s3, accel_psd_translation_mm2_s3 : float
         White-acceleration spectral densities of the cv model.
     jerk_psd_rotation_rad2_s5, jerk_psd_translation_mm2_s5 : float
@@ -179,6 +221,7 @@ class ImmEstimator(KalmanCvEstimator):
             "ca": [p.jerk_psd_rotation_rad2_s5] * 3 + [p.jerk_psd_translation_mm2_s5] * 3,
         }
         self._psd = {m: np.array(psd[m]) for m in self._models}
+        self._still_psd = self._psd["still"].copy()
         variances = [
             p.initial_rotation_var_rad2,
             p.initial_translation_var_mm2,
@@ -226,8 +269,18 @@ class ImmEstimator(KalmanCvEstimator):
     # -- contract ----------------------------------------------------------------
 
     def reset(self, setup: TrackerSetup) -> None:
-        """Store the observation model; every model starts at the reference pose at rest."""
+        """Store the observation model; every model starts at the reference pose at rest.
+
+        With ``still_psd_scaling: noise`` the still model's densities are scaled
+        by :func:`still_noise_scale` of the tracker.
+        """
         self._setup = setup
+        if "still" in self._psd:
+            self._psd["still"] = self._still_psd * (
+                np.repeat(still_noise_scale(setup), 3)
+                if self.params.still_psd_scaling == "noise"
+                else 1.0
+            )
         self._b = setup.observation_matrix
         self._sigma = setup.noise_sigma
         self._reset_chart()

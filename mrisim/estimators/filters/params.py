@@ -134,6 +134,12 @@ class ImmParams(KalmanCvParams):
         le=1e6,
         description="random-walk spectral density of the still model's translation (mm^2/s)",
     )
+    still_psd_scaling: Literal["noise", "absolute"] = Field(
+        "noise",
+        description="noise: the still densities are those of a tracker with the paper's noise "
+        "(0.1 mm on points, 0.01 on vectors), scaled with the tracker's own noise (the ratio of "
+        "the static fit's variances on the same geometry); absolute: used as given",
+    )
     jerk_psd_rotation_rad2_s5: PositiveFloat = Field(
         1.0, le=1e10, description="white angular-jerk spectral density of the ca model (rad^2/s^5)"
     )
