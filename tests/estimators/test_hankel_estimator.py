@@ -170,3 +170,49 @@ def test_one_default_per_solver_setting():
 
     assert AdmmOptions().max_iter == 2000 and AdmmOptions().tol == 1e-6
     assert HankelEstimator().options.admm == AdmmOptions()
+
+
+def test_one_marker_tracker_gets_rigid_observations_by_default() -> None:
+    """One point and three axes: the 12-parameter fit is exactly determined, so the window
+    takes the rigid fit's observations; on a slowly swaying head the translation is 13% better."""
+    from scipy.spatial.transform import Rotation
+
+    from mrisim.estimators import build_estimator
+    from mrisim.tracker.samples import TrackerSample, TrackerSetup
+
+    sigma = np.concatenate([[0.01, 0.01, 0.03], np.full(9, 1.75e-4)])
+    setup = TrackerSetup(
+        np.array([[0.0], [95.0], [40.0]]),
+        np.eye(3),
+        0.01,
+        1.75e-4,
+        0.0125,
+        0.0125,
+        row_sigma=sigma,
+    )
+    rng = np.random.default_rng(5)
+    t = np.arange(70) * 0.0125
+    rot = Rotation.from_rotvec(np.outer(np.sin(2 * np.pi * t), [np.radians(0.2), 0, 0]))
+    d = np.outer(np.sin(2 * np.pi * t / 1.3), [0.1, 0.0, 0.05])
+    b = setup.observation_matrix
+    samples = [
+        TrackerSample(
+            t[k],
+            t[k],
+            b @ np.concatenate([rot[k].as_matrix().reshape(9, order="F"), d[k]])
+            + rng.normal(size=12) * sigma,
+        )
+        for k in range(t.size)
+    ]
+    errors = {}
+    for mode in ("auto", "measured"):
+        est = build_estimator("hankel", {"window": 20, "observations": mode})
+        est.reset(setup)
+        assert est._rigid_observations == (mode == "auto")
+        err = []
+        for k, s in enumerate(samples[:-1]):
+            est.update(s)
+            if k >= 25:
+                err.append(np.linalg.norm(est.predict(t[k + 1]).translation_mm - d[k + 1]))
+        errors[mode] = np.mean(err)
+    assert errors["auto"] < 0.9 * errors["measured"], errors  # 0.0299 against 0.0345 mm

@@ -20,6 +20,14 @@ spoke is at or before the newest sample) the estimator returns the newest
 sample's denoised pose, ``xhat(t)``, from the same h = 1 window (so it costs no
 extra solve). ``h`` is capped at ``max_horizon``.
 
+Observations. With ``observations: rigid`` (and by default where the
+12-parameter fit is exactly determined, as for one marker point and three
+axes) each sample is replaced by the observation of its rigid fit, ``B
+x_rigid``, on its measured entries: the window then holds trajectories of
+the six rigid parameters, and the half of an exactly determined sample's
+noise that no rigid motion explains stays out of it. The boxes keep the
+measured rows' widths.
+
 Slots: each sample takes the slot of the sample period nearest its time stamp
 (counted from the first sample), so a jittered time stamp keeps its slot, and
 a gap of whole periods becomes all-NaN samples.
@@ -161,6 +169,10 @@ class HankelEstimator:
             if self.eps_mm is not None
             else self.eps_sigma * setup.noise_sigma
         )
+        mode = self.params.observations
+        self._rigid_observations = mode == "rigid" or (
+            mode == "auto" and self._b.shape[0] == self._b.shape[1]
+        )
         self._reset_state()
 
     def _push(self, t_s: float, y: NDArray[np.float64], fill: NDArray[np.float64]) -> None:
@@ -175,6 +187,9 @@ class HankelEstimator:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The sample after the outlier gate, and ``B x`` of its rigid fit where it is partial.
 
+        With rigid observations (``observations``) the sample itself is replaced
+        by ``B x`` of its rigid fit on its measured entries.
+
         The fill is NaN for a complete or an empty sample, and where the
         rigid fit is undetermined.
         """
@@ -186,7 +201,16 @@ class HankelEstimator:
             y, fit = gated.y, gated.fit
         nan = np.full_like(y, np.nan)
         ok = np.isfinite(y)
-        if ok.all() or not ok.any():
+        if not ok.any():
+            return y, nan
+        if self._rigid_observations:
+            if fit is None and self.params.outlier_sigma is None:
+                fit = rigid_fit(y, setup.points_mm, setup.vectors, setup.noise_sigma)
+            if fit is None:
+                return np.full_like(y, np.nan), nan  # no rigid pose: an empty sample
+            rigid = self._b @ fit.state_vector
+            return np.where(ok, rigid, np.nan), (nan if ok.all() else rigid)
+        if ok.all():
             return y, nan
         if fit is None and self.params.outlier_sigma is None:
             fit = rigid_fit(y, setup.points_mm, setup.vectors, setup.noise_sigma)

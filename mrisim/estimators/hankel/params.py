@@ -39,6 +39,14 @@ class HankelParams(OutlierParams):
     max_horizon: Int | None = Field(
         None, gt=0, description="cap on the horizon h (sample periods); default window // 2"
     )
+    observations: Literal["auto", "measured", "rigid"] = Field(
+        "auto",
+        description="what enters the window: measured, the samples as measured (the paper); "
+        "rigid, each sample replaced by the observation of its rigid fit (B x_rigid, its missing "
+        "entries left missing), so the window holds the rigid fit's six parameters; auto "
+        "(default), rigid where the 12-parameter fit is exactly determined (as many rows as "
+        "parameters: one marker point and three axes) and measured otherwise",
+    )
     solver: Literal[SOLVER_NAMES] = Field("active", description="window solver")
     active: ActiveOptions = Field(ActiveOptions(), description="settings of the active-set solver")
     admm: AdmmOptions = Field(
