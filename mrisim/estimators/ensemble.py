@@ -257,9 +257,9 @@ class EnsembleParams(EstimatorParams):
         description="the estimators mixed (kinds, names and parameters, as in a scenario)",
     )
     mixing: Mixing = Field(
-        "fixed_share",
-        description="hedge: exponential weights with the anytime rate sqrt(8 ln N / t); "
-        "fixed_share: Herbster-Warmuth fixed share, which can switch members",
+        "hedge",
+        description="hedge (default): exponential weights with the anytime rate "
+        "sqrt(8 ln N / t); fixed_share: Herbster-Warmuth fixed share, which can switch members",
     )
     switch_time_s: PositiveFloat = Field(
         2.0, le=1e6, description="fixed share: mean time between switches of the best member (s)"
@@ -298,8 +298,8 @@ class EnsembleEstimator:
         The parameters below as one object; keywords override its fields.
     members : list of estimator specs
         The estimators mixed; default imm, adaptive, hankel and the rigid static fit.
-    mixing : {"fixed_share", "hedge"}
-        The weight rule.
+    mixing : {"hedge", "fixed_share"}
+        The weight rule; default hedge (chosen by measurement, docs/estimators.md).
     switch_time_s : float
         Fixed share: ``alpha = period / switch_time_s``.
     learning_rate : float, optional

@@ -142,7 +142,9 @@ def test_ensemble_moves_to_the_member_that_became_best():
         {"kind": "test_ensemble:HalfGood", "name": "a", "params": {"good_first": True}},
         {"kind": "test_ensemble:HalfGood", "name": "b", "params": {"good_first": False}},
     ]
-    est = build_estimator("ensemble", {"members": members, "switch_time_s": 1.0})
+    est = build_estimator(
+        "ensemble", {"members": members, "mixing": "fixed_share", "switch_time_s": 1.0}
+    )
     setup, samples = _still_setup_and_samples(200, period)
     est.reset(setup)
     seen = []
@@ -163,7 +165,7 @@ def test_ensemble_moves_to_the_member_that_became_best():
 def test_ensemble_params_from_a_spec_and_bad_members():
     spec = EstimatorSpec.model_validate({"kind": "ensemble"})
     assert [m["kind"] for m in spec.params["members"]] == ["imm", "adaptive", "hankel", "static"]
-    assert spec.params["mixing"] == "fixed_share"
+    assert spec.params["mixing"] == "hedge"
     with pytest.raises(MrisimInputError, match="members"):
         build_estimator("ensemble", {"members": [{"kind": "nope"}]})
     with pytest.raises(MrisimInputError, match="horizons"):
