@@ -68,14 +68,17 @@ def rotation_angle_deg(r_a: ArrayLike, r_b: ArrayLike) -> float:
     return float(np.degrees(Rotation.from_matrix(rel).magnitude()))
 
 
-def relative_angles_deg(r_a: ArrayLike, r_b: ArrayLike) -> NDArray[np.float64]:
+def relative_angles_deg(
+    r_a: ArrayLike, r_b: ArrayLike, *, assume_valid: bool = False
+) -> NDArray[np.float64]:
     """Angles of ``r_a[i]^T r_b[i]`` (deg) for stacks of rotations, shape (n,).
 
     The rotation vector's norm, not arccos of the trace: arccos loses half the
-    digits near zero, where the errors of interest are.
+    digits near zero, where the errors of interest are. ``assume_valid``: the
+    inputs are rotations to rounding (scipy's orthogonality check is skipped).
     """
     rel = np.einsum("nji,njk->nik", np.asarray(r_a), np.asarray(r_b))
-    return np.degrees(Rotation.from_matrix(rel).magnitude())
+    return np.degrees(Rotation.from_matrix(rel, assume_valid=assume_valid).magnitude())
 
 
 def in_plane_angle_rad(rotation: ArrayLike) -> float:

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.so3 import relative_angles_deg
+from mrisim.motion.formats.recording import as_rotations
 
 __all__ = ["speeds", "smoothed_poses", "still_mask", "still_from_speeds", "centred_mean"]
 
@@ -48,7 +49,7 @@ def speeds(
 ) -> tuple[NDArray, NDArray]:
     """Angular (deg/s) and translational (mm/s) speed of each interval, shape (n - 1,)."""
     dt = np.diff(times_s)
-    ang = relative_angles_deg(rotations[:-1], rotations[1:]) / dt
+    ang = relative_angles_deg(rotations[:-1], rotations[1:], assume_valid=True) / dt
     lin = np.linalg.norm(np.diff(translations_mm, axis=0), axis=1) / dt
     return ang, lin
 
@@ -61,8 +62,8 @@ def smoothed_poses(
     width = int(round(smooth_s / period)) | 1 if smooth_s > 0 else 1
     if width <= 1:
         return rotations, translations_mm
-    base = Rotation.from_matrix(rotations[0])
-    rv = (base.inv() * Rotation.from_matrix(rotations)).as_rotvec()
+    base = as_rotations(rotations[0])
+    rv = (base.inv() * as_rotations(rotations)).as_rotvec()
     rot = (base * Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
     return rot, centred_mean(translations_mm, width)
 

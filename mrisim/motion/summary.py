@@ -19,10 +19,9 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from mrisim.motion.formats import Recording, load_recording, relative_to
-from mrisim.motion.formats.recording import rotation_angles_deg
+from mrisim.motion.formats.recording import as_rotations, rotation_angles_deg
 from mrisim.motion.stillness import smoothed_poses, speeds, still_from_speeds
 from mrisim.motion.trace_files import write_trace_csv
 
@@ -140,7 +139,7 @@ def format_summary(s: TraceSummary) -> str:
 def mrisim_parameters(rec: Recording) -> tuple[NDArray, NDArray]:
     """Times from 0 and mrisim's six parameters of the poses relative to the first sample."""
     rot, d = relative_poses(rec)
-    euler = Rotation.from_matrix(rot).as_euler("xyz", degrees=True)
+    euler = as_rotations(rot).as_euler("xyz", degrees=True)
     return rec.t_s - rec.t_s[0], np.column_stack([d, euler])
 
 
@@ -156,7 +155,7 @@ def trace_figure(rec: Recording, path: Path) -> None:
 
     t = rec.t_s - rec.t_s[0]
     rot, d = relative_poses(rec)
-    rv = np.degrees(Rotation.from_matrix(rot).as_rotvec())
+    rv = np.degrees(as_rotations(rot).as_rotvec())
     mf = motion_free(rec.t_s, rot, d)
     fig = Figure(figsize=(8, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)

@@ -37,6 +37,7 @@ __all__ = [
     "map_axes",
     "relative_to",
     "invert",
+    "as_rotations",
 ]
 
 #: One entry of a ``device_axes`` list: an optional sign and a device axis.
@@ -159,6 +160,29 @@ def axes_matrix(device_axes: tuple[str, str, str] | list[str], *, where: str) ->
     return out
 
 
+def as_rotations(rotations: NDArray[np.float64]) -> Rotation:
+    """The rotation matrices of a :class:`Recording` (or products of them) as a ``Rotation``.
+
+    Every reader builds its matrices with scipy's ``as_matrix`` (a matrix map
+    is orthogonalised by ``from_matrix`` first), and they are only composed
+    afterwards, so they are rotations to rounding: scipy's validity check
+    (``assume_valid=False``, which would orthogonalise a matrix that is not)
+    is skipped, which gives the same quaternions at a fraction of the cost.
+    """
+    return Rotation.from_matrix(rotations, assume_valid=True)
+
+
+def _signed_permutation(a: NDArray) -> tuple[NDArray[np.intp], NDArray] | None:
+    """``(perm, sign)`` with ``a[i, perm[i]] = sign[i]``, zeros elsewhere; None if not so."""
+    perm = np.argmax(np.abs(a), axis=1)
+    sign = a[np.arange(3), perm]
+    rebuilt = np.zeros((3, 3))
+    rebuilt[np.arange(3), perm] = sign
+    if not (np.array_equal(rebuilt, a) and np.all(np.abs(sign) == 1.0)):
+        return None
+    return perm, sign
+
+
 def map_axes(recording: Recording, device_axes: NDArray) -> Recording:
     """The recording with its transforms expressed on mrisim's axes.
 
@@ -167,10 +191,17 @@ def map_axes(recording: Recording, device_axes: NDArray) -> Recording:
     left-handed scaled-mm axes); ``A R A^T`` is a rotation either way.
     """
     a = np.asarray(device_axes, dtype=np.float64)
+    signed = _signed_permutation(a)
 
     def rows(index: slice | NDArray[np.intp]) -> tuple[NDArray, NDArray]:
         rot, d = recording.poses(index)
-        return np.einsum("ij,njk,lk->nil", a, rot, a), d @ a.T
+        if signed is None:
+            return np.einsum("ij,njk,lk->nil", a, rot, a), d @ a.T
+        # (A R A^T)[i, l] = s_i s_l R[p_i, p_l] and (A d)_i = s_i d[p_i], without the sums of
+        # zero products (the same values; only the sign of a zero may differ).
+        perm, sign = signed
+        out_rot = rot[:, perm][:, :, perm] * (sign[:, None] * sign[None, :])
+        return np.ascontiguousarray(out_rot), np.ascontiguousarray(d[:, perm] * sign)
 
     return recording.with_rows(rows)
 
@@ -188,4 +219,4 @@ def relative_to(
 
 def rotation_angles_deg(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation angle of each matrix (deg), from the rotation vector's norm."""
-    return np.degrees(np.linalg.norm(Rotation.from_matrix(rotations).as_rotvec(), axis=-1))
+    return np.degrees(np.linalg.norm(as_rotations(rotations).as_rotvec(), axis=-1))

@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from mrisim.motion.formats.recording import Recording, relative_to
+from mrisim.motion.formats.recording import Recording, as_rotations, relative_to
 
 __all__ = ["RecordedTrajectory"]
 
@@ -71,14 +71,14 @@ def _window(recording: Recording, lo: int, hi: int, interpolation: str) -> _Wind
     if interpolation == "pchip":
         from scipy.interpolate import PchipInterpolator  # slow to import
 
-        rv = PchipInterpolator(t, Rotation.from_matrix(rel_rot).as_rotvec(), axis=0)
+        rv = PchipInterpolator(t, as_rotations(rel_rot).as_rotvec(), axis=0)
         dv = PchipInterpolator(t, rel_d, axis=0)
 
         def pchip(tau: NDArray) -> tuple[NDArray, NDArray]:
             return Rotation.from_rotvec(rv(tau)).as_matrix().reshape(-1, 3, 3), dv(tau)
 
         return _Window(lo, hi, t, pchip)
-    slerp = Slerp(t, Rotation.from_matrix(rel_rot))
+    slerp = Slerp(t, as_rotations(rel_rot))
 
     def linear(tau: NDArray) -> tuple[NDArray, NDArray]:
         rot = slerp(tau).as_matrix().reshape(-1, 3, 3)
@@ -154,6 +154,6 @@ class RecordedTrajectory:
             rot0, d00 = self.recording.poses(slice(0, 1))
             rot, d = rot @ rot0[0], rot @ d00[0] + d
         if self.scale != 1.0:
-            rv = Rotation.from_matrix(rot).as_rotvec() * self.scale
+            rv = as_rotations(rot).as_rotvec() * self.scale
             rot, d = Rotation.from_rotvec(rv).as_matrix().reshape(-1, 3, 3), d * self.scale
         return rot, d
