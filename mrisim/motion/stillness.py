@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.so3 import relative_angles_deg
+from mrisim.motion.formats.quaternions import compose
 from mrisim.motion.formats.recording import as_rotations
 
 __all__ = ["speeds", "smoothed_poses", "still_mask", "still_from_speeds", "centred_mean"]
@@ -63,8 +64,8 @@ def smoothed_poses(
     if width <= 1:
         return rotations, translations_mm
     base = as_rotations(rotations[0])
-    rv = (base.inv() * as_rotations(rotations)).as_rotvec()
-    rot = (base * Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
+    rv = compose(base.inv(), as_rotations(rotations)).as_rotvec()
+    rot = compose(base, Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
     return rot, centred_mean(translations_mm, width)
 
 

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from mrisim.config import StrictModel
 from mrisim.errors import MrisimInputError
+from mrisim.motion.formats import quaternions
 from mrisim.motion.formats.realign import check_radians
 from mrisim.motion.formats.recording import Recording, invert
 from mrisim.motion.formats.table import (
@@ -75,7 +76,7 @@ class CsvColumns(StrictModel):
 def _rotations(values: np.ndarray, cols: CsvColumns) -> Rotation:
     if cols.rotation == "euler":
         seq = cols.euler_order if cols.euler_frame == "extrinsic" else cols.euler_order.upper()
-        return Rotation.from_euler(seq, values, degrees=cols.angle_unit == "deg")
+        return quaternions.from_euler(seq, values, degrees=cols.angle_unit == "deg")
     if cols.rotation == "rotvec":
         return Rotation.from_rotvec(values, degrees=cols.angle_unit == "deg")
     if cols.rotation == "quaternion":

@@ -1,0 +1,77 @@
+"""scipy's Euler-angle and composition arithmetic on whole arrays of quaternions.
+
+scipy's ``Rotation.from_euler`` and ``Rotation.__mul__`` loop over the
+rotations one by one in compiled code that costs microseconds per rotation
+(scipy 1.17), which is most of ``mrisim trace`` on a recording of millions of
+samples. The functions here do the same arithmetic, in the same order, as
+numpy operations over all rows at once, so that their quaternions are those
+of scipy bit for bit (``tests/motion/test_replay_fast.py`` checks it against
+scipy on every call pattern used here):
+
+- :func:`from_euler`: one elementary quaternion per axis (``cos(a/2)``,
+  ``sin(a/2)``), composed left to right (intrinsic) or right to left
+  (extrinsic), not normalised, as scipy's ``from_euler``;
+- :func:`compose`: scipy's quaternion product, then its normalisation
+  (``Rotation(q, normalize=True)``), as ``p * q``.
+
+Quaternions are scalar-last ``(x, y, z, w)``, as scipy stores them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+__all__ = ["from_euler", "compose"]
+
+
+def _elementary(axis: int, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
+    quat = np.zeros((angles_rad.size, 4))
+    quat[:, 3] = np.cos(angles_rad / 2.0)
+    quat[:, axis] = np.sin(angles_rad / 2.0)
+    return quat
+
+
+def _product(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """scipy's ``_compose_quat`` (rows broadcast), term by term in its order."""
+    px, py, pz, pw = (p[..., k] for k in range(4))
+    qx, qy, qz, qw = (q[..., k] for k in range(4))
+    cross = (py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx)
+    return np.stack(
+        [
+            pw * qx + qw * px + cross[0],
+            pw * qy + qw * py + cross[1],
+            pw * qz + qw * pz + cross[2],
+            pw * qw - px * qx - py * qy - pz * qz,
+        ],
+        axis=-1,
+    )
+
+
+def from_euler(seq: str, angles: NDArray[np.float64], *, degrees: bool) -> Rotation:
+    """``Rotation.from_euler(seq, angles, degrees=degrees)`` for angles of shape (n, 3)."""
+    angles = np.asarray(angles, dtype=np.float64).reshape(-1, 3)
+    if not (len(seq) == 3 and set(seq.lower()) <= set("xyz") and (seq.islower() or seq.isupper())):
+        raise ValueError(f"seq: three of x, y, z, all lower or all upper case; got {seq!r}")
+    rad = np.deg2rad(angles) if degrees else angles
+    axes = ["xyz".index(c) for c in seq.lower()]
+    quat = _elementary(axes[0], rad[:, 0])
+    for k in (1, 2):
+        step = _elementary(axes[k], rad[:, k])
+        quat = _product(quat, step) if seq.isupper() else _product(step, quat)
+    return Rotation(quat, normalize=False, copy=False)
+
+
+def compose(p: Rotation, q: Rotation) -> Rotation:
+    """``p * q`` (``p`` a single rotation or as many as ``q``)."""
+    quat = _product(
+        np.atleast_2d(p.as_quat(canonical=False)), np.atleast_2d(q.as_quat(canonical=False))
+    )
+    norm = np.sqrt(
+        quat[:, 0] * quat[:, 0]
+        + quat[:, 1] * quat[:, 1]
+        + quat[:, 2] * quat[:, 2]
+        + quat[:, 3] * quat[:, 3]
+    )
+    return Rotation(quat / norm[:, None], normalize=False, copy=False)
