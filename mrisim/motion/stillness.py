@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.so3 import relative_angles_deg
-from mrisim.motion.formats.quaternions import compose
+from mrisim.motion.formats.quaternions import as_rotvec, compose
 from mrisim.motion.formats.recording import as_rotations
 
 __all__ = ["speeds", "smoothed_poses", "still_mask", "still_from_speeds", "centred_mean"]
@@ -64,7 +64,7 @@ def smoothed_poses(
     if width <= 1:
         return rotations, translations_mm
     base = as_rotations(rotations[0])
-    rv = compose(base.inv(), as_rotations(rotations)).as_rotvec()
+    rv = as_rotvec(compose(base.inv(), as_rotations(rotations)))
     rot = compose(base, Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
     return rot, centred_mean(translations_mm, width)
 

@@ -12,7 +12,9 @@ scipy on every call pattern used here):
   ``sin(a/2)``), composed left to right (intrinsic) or right to left
   (extrinsic), not normalised, as scipy's ``from_euler``;
 - :func:`compose`: scipy's quaternion product, then its normalisation
-  (``Rotation(q, normalize=True)``), as ``p * q``.
+  (``Rotation(q, normalize=True)``), as ``p * q``;
+- :func:`as_rotvec`: the sign making ``w >= 0``, the angle ``2 atan2(|v|, w)``
+  and scipy's scale (its Taylor series below 1e-3 rad), as ``as_rotvec()``.
 
 Quaternions are scalar-last ``(x, y, z, w)``, as scipy stores them.
 """
@@ -23,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-__all__ = ["from_euler", "compose"]
+__all__ = ["from_euler", "compose", "as_rotvec"]
 
 
 def _elementary(axis: int, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -35,18 +37,15 @@ def _elementary(axis: int, angles_rad: NDArray[np.float64]) -> NDArray[np.float6
 
 def _product(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
     """scipy's ``_compose_quat`` (rows broadcast), term by term in its order."""
-    px, py, pz, pw = (p[..., k] for k in range(4))
-    qx, qy, qz, qw = (q[..., k] for k in range(4))
+    px, py, pz, pw = np.ascontiguousarray(np.moveaxis(p, -1, 0))
+    qx, qy, qz, qw = np.ascontiguousarray(np.moveaxis(q, -1, 0))
     cross = (py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx)
-    return np.stack(
-        [
-            pw * qx + qw * px + cross[0],
-            pw * qy + qw * py + cross[1],
-            pw * qz + qw * pz + cross[2],
-            pw * qw - px * qx - py * qy - pz * qz,
-        ],
-        axis=-1,
-    )
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qx + qw * px + cross[0]
+    out[..., 1] = pw * qy + qw * py + cross[1]
+    out[..., 2] = pw * qz + qw * pz + cross[2]
+    out[..., 3] = pw * qw - px * qx - py * qy - pz * qz
+    return out
 
 
 def from_euler(seq: str, angles: NDArray[np.float64], *, degrees: bool) -> Rotation:
@@ -75,3 +74,17 @@ def compose(p: Rotation, q: Rotation) -> Rotation:
         + quat[:, 3] * quat[:, 3]
     )
     return Rotation(quat / norm[:, None], normalize=False, copy=False)
+
+
+def as_rotvec(rotations: Rotation) -> NDArray[np.float64]:
+    """``rotations.as_rotvec()`` (radians), shape (n, 3)."""
+    quat = np.atleast_2d(rotations.as_quat(canonical=False))
+    quat = np.where(quat[:, 3:4] < 0, -quat, quat)  # w >= 0: angles in [0, pi]
+    vec_norm = np.sqrt(quat[:, 0] * quat[:, 0] + quat[:, 1] * quat[:, 1] + quat[:, 2] * quat[:, 2])
+    angle = 2 * np.arctan2(vec_norm, quat[:, 3])
+    angle2 = angle * angle
+    small = angle <= 1e-3
+    with np.errstate(invalid="ignore", divide="ignore"):  # the large-angle branch at 0
+        large = angle / np.sin(angle / 2)
+    scale = np.where(small, 2 + angle2 / 12 + 7 * angle2 * angle2 / 2880, large)
+    return scale[:, None] * quat[:, :3]

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mrisim.errors import MrisimInputError
+from mrisim.motion.formats.quaternions import as_rotvec
 
 __all__ = [
     "Recording",
@@ -200,6 +201,8 @@ def map_axes(recording: Recording, device_axes: NDArray) -> Recording:
         # (A R A^T)[i, l] = s_i s_l R[p_i, p_l] and (A d)_i = s_i d[p_i], without the sums of
         # zero products (the same values; only the sign of a zero may differ).
         perm, sign = signed
+        if np.array_equal(perm, np.arange(3)) and np.all(sign == 1.0):
+            return rot, d  # the identity map
         out_rot = rot[:, perm][:, :, perm] * (sign[:, None] * sign[None, :])
         return np.ascontiguousarray(out_rot), np.ascontiguousarray(d[:, perm] * sign)
 
@@ -219,4 +222,4 @@ def relative_to(
 
 def rotation_angles_deg(rotations: NDArray[np.float64]) -> NDArray[np.float64]:
     """Rotation angle of each matrix (deg), from the rotation vector's norm."""
-    return np.degrees(np.linalg.norm(as_rotations(rotations).as_rotvec(), axis=-1))
+    return np.degrees(np.linalg.norm(as_rotvec(as_rotations(rotations)), axis=-1))

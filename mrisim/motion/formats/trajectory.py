@@ -143,6 +143,13 @@ class RecordedTrajectory:
             self._cache["reference"] = (r0[0], d0[0])
         return self._cache["reference"]
 
+    def _first(self) -> tuple[NDArray, NDArray]:
+        """The recording's first pose ``T_0`` (converted once)."""
+        if "first" not in self._cache:
+            rot0, d0 = self.recording.poses(slice(0, 1))
+            self._cache["first"] = (rot0[0], d0[0])
+        return self._cache["first"]
+
     def __call__(self, t_s: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         """Rotations (n, 3, 3) and translations (n, 3) mm at scenario times ``t_s``."""
         tau = self.start_s + np.asarray(t_s, dtype=np.float64).reshape(-1)
@@ -151,8 +158,8 @@ class RecordedTrajectory:
             r0, d0 = self._reference()
             rot, d = relative_to(rot, d, r0, d0)
         else:
-            rot0, d00 = self.recording.poses(slice(0, 1))
-            rot, d = rot @ rot0[0], rot @ d00[0] + d
+            rot0, d00 = self._first()
+            rot, d = rot @ rot0, rot @ d00 + d
         if self.scale != 1.0:
             rv = as_rotations(rot).as_rotvec() * self.scale
             rot, d = Rotation.from_rotvec(rv).as_matrix().reshape(-1, 3, 3), d * self.scale
