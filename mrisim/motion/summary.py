@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mrisim.motion.formats import Recording, load_recording, relative_to
+from mrisim.motion.formats.quaternions import as_rotvec
 from mrisim.motion.formats.recording import as_rotations, rotation_angles_deg
 from mrisim.motion.stillness import smoothed_poses, speeds, still_from_speeds
 from mrisim.motion.trace_files import write_trace_csv
@@ -35,6 +36,8 @@ STILL_MM_PER_S = 0.05
 MIN_STILL_S = 1.0
 #: An interval longer than this times the median one is a gap.
 GAP_FACTOR = 1.5
+#: At most about this many samples are drawn by ``--plot`` (every k-th one).
+PLOT_POINTS = 20_000
 
 
 @dataclass(frozen=True)
@@ -153,10 +156,11 @@ def trace_figure(rec: Recording, path: Path) -> None:
     """Translations and rotation-vector components against time, motion-free time shaded."""
     from matplotlib.figure import Figure
 
-    t = rec.t_s - rec.t_s[0]
     rot, d = relative_poses(rec)
-    rv = np.degrees(as_rotations(rot).as_rotvec())
     mf = motion_free(rec.t_s, rot, d)
+    step = max(1, rec.n_samples // PLOT_POINTS)  # decimated for drawing only
+    t, rot, d, mf = rec.t_s[::step] - rec.t_s[0], rot[::step], d[::step], mf[::step]
+    rv = np.degrees(as_rotvec(as_rotations(rot)))
     fig = Figure(figsize=(8, 5), layout="constrained")
     axes = fig.subplots(2, 1, sharex=True)
     for ax, values, unit in ((axes[0], d, "mm"), (axes[1], rv, "deg")):
