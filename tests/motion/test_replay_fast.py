@@ -109,3 +109,13 @@ def test_summary_of_a_recording_is_the_per_row_scipy_computation(tmp_path):
     assert np.array_equal(
         relative_angles_deg(smooth[:-1], smooth[1:], assume_valid=True) / np.diff(t), ang
     )
+
+
+def test_fsl_par_window_is_converted_alone_and_equals_the_whole_file(tmp_path):
+    path = tmp_path / "prefiltered_func_data_mcf.par"
+    rng = np.random.default_rng(5)
+    np.savetxt(path, np.column_stack([rng.normal(0, 0.01, (50, 3)), rng.normal(0, 1, (50, 3))]))
+    window = load_recording(path, sample_period_s=2.0).poses(slice(10, 20))
+    whole = load_recording(tmp_path / path.name, sample_period_s=2.0)
+    whole = (whole.rotations[10:20], whole.translations_mm[10:20])
+    assert all(np.array_equal(a, b) for a, b in zip(window, whole, strict=True))

@@ -53,5 +53,8 @@ def read(path: Path, *, sample_period_s: float | None = None, where: str = "repl
     check_samples(data.shape[0], path=path, where=where)
     check_radians(data[:, :3], path=path, where=where, fmt="fsl_par")
     t = regular_times(data.shape[0], sample_period_s, fmt="fsl_par", where=where)
-    rot, d = head_motion(*correction(data))
-    return Recording(Path(path), "fsl_par", t, rot, d, timed=False)
+
+    def rows(index: slice | NDArray[np.intp]) -> tuple[NDArray, NDArray]:
+        return head_motion(*correction(data[index]))  # row by row: a replay converts its window
+
+    return Recording(Path(path), "fsl_par", t, timed=False, rows=rows)

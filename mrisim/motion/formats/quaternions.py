@@ -28,24 +28,31 @@ from scipy.spatial.transform import Rotation
 __all__ = ["from_euler", "compose", "as_rotvec"]
 
 
-def _elementary(axis: int, angles_rad: NDArray[np.float64]) -> NDArray[np.float64]:
-    quat = np.zeros((angles_rad.size, 4))
-    quat[:, 3] = np.cos(angles_rad / 2.0)
-    quat[:, axis] = np.sin(angles_rad / 2.0)
-    return quat
+#: A quaternion as its four component arrays ``(x, y, z, w)`` (contiguous, broadcastable).
+Components = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray]
 
 
-def _product(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """scipy's ``_compose_quat`` (rows broadcast), term by term in its order."""
-    px, py, pz, pw = np.ascontiguousarray(np.moveaxis(p, -1, 0))
-    qx, qy, qz, qw = np.ascontiguousarray(np.moveaxis(q, -1, 0))
+def _components(quat: NDArray[np.float64]) -> Components:
+    return tuple(np.ascontiguousarray(quat[:, k]) for k in range(4))
+
+
+def _elementary(axis: int, angles_rad: NDArray[np.float64]) -> Components:
+    parts = [np.zeros(angles_rad.size) for _ in range(3)]
+    parts[axis] = np.sin(angles_rad / 2.0)
+    return (*parts, np.cos(angles_rad / 2.0))
+
+
+def _product(p: Components, q: Components) -> Components:
+    """scipy's ``_compose_quat``, term by term in its order."""
+    px, py, pz, pw = p
+    qx, qy, qz, qw = q
     cross = (py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx)
-    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
-    out[..., 0] = pw * qx + qw * px + cross[0]
-    out[..., 1] = pw * qy + qw * py + cross[1]
-    out[..., 2] = pw * qz + qw * pz + cross[2]
-    out[..., 3] = pw * qw - px * qx - py * qy - pz * qz
-    return out
+    return (
+        pw * qx + qw * px + cross[0],
+        pw * qy + qw * py + cross[1],
+        pw * qz + qw * pz + cross[2],
+        pw * qw - px * qx - py * qy - pz * qz,
+    )
 
 
 def from_euler(seq: str, angles: NDArray[np.float64], *, degrees: bool) -> Rotation:
@@ -59,21 +66,17 @@ def from_euler(seq: str, angles: NDArray[np.float64], *, degrees: bool) -> Rotat
     for k in (1, 2):
         step = _elementary(axes[k], rad[:, k])
         quat = _product(quat, step) if seq.isupper() else _product(step, quat)
-    return Rotation(quat, normalize=False, copy=False)
+    return Rotation(np.stack(quat, axis=-1), normalize=False, copy=False)
 
 
 def compose(p: Rotation, q: Rotation) -> Rotation:
     """``p * q`` (``p`` a single rotation or as many as ``q``)."""
-    quat = _product(
-        np.atleast_2d(p.as_quat(canonical=False)), np.atleast_2d(q.as_quat(canonical=False))
+    x, y, z, w = _product(
+        _components(np.atleast_2d(p.as_quat(canonical=False))),
+        _components(np.atleast_2d(q.as_quat(canonical=False))),
     )
-    norm = np.sqrt(
-        quat[:, 0] * quat[:, 0]
-        + quat[:, 1] * quat[:, 1]
-        + quat[:, 2] * quat[:, 2]
-        + quat[:, 3] * quat[:, 3]
-    )
-    return Rotation(quat / norm[:, None], normalize=False, copy=False)
+    norm = np.sqrt(x * x + y * y + z * z + w * w)
+    return Rotation(np.stack([x, y, z, w], axis=-1) / norm[:, None], normalize=False, copy=False)
 
 
 def as_rotvec(rotations: Rotation) -> NDArray[np.float64]:
