@@ -42,7 +42,15 @@ def centred_mean(x: NDArray[np.float64], width: int) -> NDArray[np.float64]:
     csum = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(x, axis=0)])
     idx = np.arange(n)
     lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, n)
-    return (csum[hi] - csum[lo]) / (hi - lo).reshape(-1, *([1] * (x.ndim - 1)))
+    count = (hi - lo).reshape(-1, *([1] * (x.ndim - 1)))
+    if n <= width:
+        return (csum[hi] - csum[lo]) / count
+    # csum[hi] - csum[lo] with slices: the ends by index, the interior (hi - lo = width) shifted
+    total = np.empty_like(x)
+    total[:half] = csum[hi[:half]] - csum[0]
+    total[half : n - half] = csum[width:] - csum[: n - width + 1]
+    total[n - half :] = csum[n] - csum[lo[n - half :]]
+    return total / count
 
 
 def speeds(

@@ -119,3 +119,18 @@ def test_fsl_par_window_is_converted_alone_and_equals_the_whole_file(tmp_path):
     whole = load_recording(tmp_path / path.name, sample_period_s=2.0)
     whole = (whole.rotations[10:20], whole.translations_mm[10:20])
     assert all(np.array_equal(a, b) for a, b in zip(window, whole, strict=True))
+
+
+@pytest.mark.parametrize("width", [1, 3, 7, 21])
+def test_centred_mean_slices_equal_the_indexed_window_sums(width):
+    """The moving average against its definition by index (the formula before slicing)."""
+    rng = np.random.default_rng(6)
+    for n in (1, 2, width, width + 1, 60):
+        x = rng.normal(size=(n, 3))
+        half = width // 2
+        csum = np.concatenate([np.zeros((1, 3)), np.cumsum(x, axis=0)])
+        idx = np.arange(n)
+        lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, n)
+        want = (csum[hi] - csum[lo]) / (hi - lo)[:, None]
+        assert np.array_equal(centred_mean(x, width), want)
+        assert np.allclose(want[n // 2], x[lo[n // 2] : hi[n // 2]].mean(axis=0))
