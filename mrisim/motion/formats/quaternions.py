@@ -1,9 +1,10 @@
 """scipy's Euler-angle and composition arithmetic on whole arrays of quaternions.
 
-scipy's ``Rotation.from_euler`` and ``Rotation.__mul__`` loop over the
-rotations one by one in compiled code that costs microseconds per rotation
-(scipy 1.17), which is most of ``mrisim trace`` on a recording of millions of
-samples. The functions here do the same arithmetic, in the same order, as
+scipy's ``Rotation.from_euler``, ``Rotation.__mul__`` and ``as_rotvec`` loop
+over the rotations one by one in compiled code, which is most of
+``mrisim trace`` on a recording of millions of samples
+(``docs/benchmarks.md``, ``bench_replay.py``). The functions here do the same
+arithmetic, in the same order, as
 numpy operations over all rows at once, so that their quaternions are those
 of scipy bit for bit (``tests/motion/test_replay_fast.py`` checks it against
 scipy on every call pattern used here):
