@@ -25,6 +25,8 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from mrisim.geometry.so3 import relative_angles_deg
+from mrisim.motion.formats.quaternions import as_rotvec, compose
+from mrisim.motion.formats.recording import as_rotations
 
 __all__ = ["speeds", "smoothed_poses", "still_mask", "still_from_speeds", "centred_mean"]
 
@@ -40,7 +42,15 @@ def centred_mean(x: NDArray[np.float64], width: int) -> NDArray[np.float64]:
     csum = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(x, axis=0)])
     idx = np.arange(n)
     lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, n)
-    return (csum[hi] - csum[lo]) / (hi - lo).reshape(-1, *([1] * (x.ndim - 1)))
+    count = (hi - lo).reshape(-1, *([1] * (x.ndim - 1)))
+    if n <= width:
+        return (csum[hi] - csum[lo]) / count
+    # csum[hi] - csum[lo] with slices: the ends by index, the interior (hi - lo = width) shifted
+    total = np.empty_like(x)
+    total[:half] = csum[hi[:half]] - csum[0]
+    total[half : n - half] = csum[width:] - csum[: n - width + 1]
+    total[n - half :] = csum[n] - csum[lo[n - half :]]
+    return total / count
 
 
 def speeds(
@@ -48,7 +58,7 @@ def speeds(
 ) -> tuple[NDArray, NDArray]:
     """Angular (deg/s) and translational (mm/s) speed of each interval, shape (n - 1,)."""
     dt = np.diff(times_s)
-    ang = relative_angles_deg(rotations[:-1], rotations[1:]) / dt
+    ang = relative_angles_deg(rotations[:-1], rotations[1:], assume_valid=True) / dt
     lin = np.linalg.norm(np.diff(translations_mm, axis=0), axis=1) / dt
     return ang, lin
 
@@ -61,9 +71,9 @@ def smoothed_poses(
     width = int(round(smooth_s / period)) | 1 if smooth_s > 0 else 1
     if width <= 1:
         return rotations, translations_mm
-    base = Rotation.from_matrix(rotations[0])
-    rv = (base.inv() * Rotation.from_matrix(rotations)).as_rotvec()
-    rot = (base * Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
+    base = as_rotations(rotations[0])
+    rv = as_rotvec(compose(base.inv(), as_rotations(rotations)))
+    rot = compose(base, Rotation.from_rotvec(centred_mean(rv, width))).as_matrix().reshape(-1, 3, 3)
     return rot, centred_mean(translations_mm, width)
 
 

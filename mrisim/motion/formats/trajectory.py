@@ -39,7 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from mrisim.motion.formats.recording import Recording, relative_to
+from mrisim.motion.formats.recording import Recording, as_rotations, relative_to
 
 __all__ = ["RecordedTrajectory"]
 
@@ -71,14 +71,14 @@ def _window(recording: Recording, lo: int, hi: int, interpolation: str) -> _Wind
     if interpolation == "pchip":
         from scipy.interpolate import PchipInterpolator  # slow to import
 
-        rv = PchipInterpolator(t, Rotation.from_matrix(rel_rot).as_rotvec(), axis=0)
+        rv = PchipInterpolator(t, as_rotations(rel_rot).as_rotvec(), axis=0)
         dv = PchipInterpolator(t, rel_d, axis=0)
 
         def pchip(tau: NDArray) -> tuple[NDArray, NDArray]:
             return Rotation.from_rotvec(rv(tau)).as_matrix().reshape(-1, 3, 3), dv(tau)
 
         return _Window(lo, hi, t, pchip)
-    slerp = Slerp(t, Rotation.from_matrix(rel_rot))
+    slerp = Slerp(t, as_rotations(rel_rot))
 
     def linear(tau: NDArray) -> tuple[NDArray, NDArray]:
         rot = slerp(tau).as_matrix().reshape(-1, 3, 3)
@@ -143,6 +143,13 @@ class RecordedTrajectory:
             self._cache["reference"] = (r0[0], d0[0])
         return self._cache["reference"]
 
+    def _first(self) -> tuple[NDArray, NDArray]:
+        """The recording's first pose ``T_0`` (converted once)."""
+        if "first" not in self._cache:
+            rot0, d0 = self.recording.poses(slice(0, 1))
+            self._cache["first"] = (rot0[0], d0[0])
+        return self._cache["first"]
+
     def __call__(self, t_s: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
         """Rotations (n, 3, 3) and translations (n, 3) mm at scenario times ``t_s``."""
         tau = self.start_s + np.asarray(t_s, dtype=np.float64).reshape(-1)
@@ -151,9 +158,9 @@ class RecordedTrajectory:
             r0, d0 = self._reference()
             rot, d = relative_to(rot, d, r0, d0)
         else:
-            rot0, d00 = self.recording.poses(slice(0, 1))
-            rot, d = rot @ rot0[0], rot @ d00[0] + d
+            rot0, d00 = self._first()
+            rot, d = rot @ rot0, rot @ d00 + d
         if self.scale != 1.0:
-            rv = Rotation.from_matrix(rot).as_rotvec() * self.scale
+            rv = as_rotations(rot).as_rotvec() * self.scale
             rot, d = Rotation.from_rotvec(rv).as_matrix().reshape(-1, 3, 3), d * self.scale
         return rot, d
