@@ -67,6 +67,8 @@ SCENARIO = {
     ],
     "tracker": {"sigma_mm": 0.1, "sigma_vectors": 0.01},
     "estimators": ["static", {"kind": "export_fixed_pose:FixedPose", "name": "fixed"}],
+    # results.h5 keeps the coils' k-space only when asked; the test compares the file's with it
+    "output": {"coil_kspace": True},
 }
 
 
