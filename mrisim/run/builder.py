@@ -395,8 +395,9 @@ def check_scenario(
     phantom = _load_phantom(scenario)
     physics = build_physics(scenario, phantom)
     score_mask(scenario, phantom)
-    _check_signal(scenario, physics)
-    _check_noise(scenario, physics)
+    peak = _centre_signal(scenario, physics)
+    _check_signal(scenario, peak)
+    _check_noise(scenario, peak)
     _check_windows(scenario)
     motion = _build_motion(scenario, np.random.default_rng(scenario.seed))
     check_reach(motion, scenario.duration_s, where=f"{source}: motion")
@@ -434,9 +435,9 @@ def _centre_signal(scenario: Scenario, physics: SpokePhysics) -> float:
     return float(np.max(np.abs(values)))
 
 
-def _check_signal(scenario: Scenario, physics: SpokePhysics) -> None:
-    """Refuse a phantom (or slice) with no signal: no image to score against."""
-    if not _centre_signal(scenario, physics) > 0:
+def _check_signal(scenario: Scenario, peak: float) -> None:
+    """Refuse a phantom (or slice) with no signal (``peak``: :func:`_centre_signal`)."""
+    if not peak > 0:
         raise MrisimInputError(
             f"{scenario.source or '<scenario>'}: phantom: {scenario.phantom!r} gives no signal "
             "(every intensity is zero, or the slice misses it); a gold standard of zeros "
@@ -444,8 +445,10 @@ def _check_signal(scenario: Scenario, physics: SpokePhysics) -> None:
         )
 
 
-def _check_noise(scenario: Scenario, physics: SpokePhysics) -> None:
-    """Refuse a noise level beyond :data:`MAX_NOISE_TO_SIGNAL` or an SNR below :data:`MIN_SNR`."""
+def _check_noise(scenario: Scenario, peak: float) -> None:
+    """Refuse a noise level beyond :data:`MAX_NOISE_TO_SIGNAL` times ``peak`` (the
+    motion-free k-space's largest sample, :func:`_centre_signal`) or an SNR below
+    :data:`MIN_SNR`."""
     source = scenario.source or "<scenario>"
     acq = scenario.acquisition
     if acq.snr is not None and acq.snr < MIN_SNR:
@@ -454,7 +457,7 @@ def _check_noise(scenario: Scenario, physics: SpokePhysics) -> None:
             f"noise; allowed: at least {MIN_SNR:g}"
         )
     if acq.noise_sigma:
-        limit = MAX_NOISE_TO_SIGNAL * _centre_signal(scenario, physics)
+        limit = MAX_NOISE_TO_SIGNAL * peak
         if acq.noise_sigma > limit:
             raise MrisimInputError(
                 f"{source}: acquisition.noise_sigma: {acq.noise_sigma:g} is more than "
