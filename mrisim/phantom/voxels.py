@@ -7,7 +7,9 @@ exp(-i 2 pi k.r) dr``, ``docs/conventions.md``) is exact::
     F(k) = D^3 sinc(D kx) sinc(D ky) sinc(D kz) sum_j c_j exp(-i 2 pi k.r_j),
 
 the sum a non-uniform DFT computed by finufft (type 3, relative tolerance
-``nufft_eps``) over the voxels that are not zero.
+``nufft_eps``) over the voxels that are not zero; on the points of one radial
+spoke it is a 1D transform of the voxels projected onto the spoke's direction
+(the Fourier slice theorem), the same sum at a fraction of the cost.
 
 **Slice selection** weights each voxel by its exact mean profile weight::
 
@@ -182,9 +184,14 @@ class VoxelPhantom:
     ) -> NDArray[np.complex128]:
         """``sum_j coeffs_j exp(-i 2 pi k.r_j)`` by finufft type 3 (in ``frame``'s coordinates).
 
-        When every ``k`` has no component along the frame's z (a spoke in the
-        slab's plane), the sum is a 2D one over the sources' in-plane
-        coordinates: the 2D transform, exactly the same sum, is much cheaper.
+        When every ``k`` lies on one straight line ``k_n = c + t_n e`` (one
+        radial spoke, or one spoke minus one coil frequency), the sum is a 1D
+        one: ``sum_j (coeffs_j exp(-i 2 pi c.r_j)) exp(-i 2 pi t_n (e.r_j))``,
+        the sources projected onto the spoke's direction (the Fourier slice
+        theorem). When every ``k`` has no component along the frame's z (the
+        spokes of one slab in its plane), it is a 2D one over the sources'
+        in-plane coordinates. Either is exactly the same sum as the 3D
+        transform, at a fraction of its cost.
         """
         # finufft loads on the first transform, not with the phantom registry, so that
         # reading a scenario (which names the phantoms) stays free of the compiled kernels.
@@ -192,6 +199,16 @@ class VoxelPhantom:
 
         if centres.shape[0] == 0 or k.shape[1] == 0:
             return np.zeros(k.shape[1], dtype=np.complex128)
+        line = _on_one_line(k)
+        if line is not None:
+            offset, direction, t = line
+            c = np.asarray(coeffs, dtype=np.complex128)
+            if np.any(offset):
+                c = c * np.exp(-1j * _TWO_PI * (centres @ offset))
+            return finufft.nufft1d3(
+                np.ascontiguousarray(centres @ direction), np.ascontiguousarray(c),
+                _TWO_PI * t, isign=-1, eps=self.nufft_eps, nthreads=1,
+            )  # fmt: skip
         if frame is not None:
             centres = centres @ frame.T
             k = frame @ k
@@ -269,9 +286,9 @@ class VoxelPhantom:
 
         Each voxel weighted by its exact mean profile weight (module
         docstring); the interface of
-        :meth:`mrisim.phantom.phantom3d.Phantom3D.slab_signal`. The NUFFT runs in
-        a frame whose z is the slab normal, where the selected voxels are a
-        thin layer.
+        :meth:`mrisim.phantom.phantom3d.Phantom3D.slab_signal`. On one spoke
+        the NUFFT is 1D; otherwise it runs in a frame whose z is the slab
+        normal, where the selected voxels are a thin layer.
         """
         k = np.asarray(k, dtype=np.float64).reshape(3, -1)
         n = np.asarray(normal, dtype=np.float64)
@@ -280,17 +297,17 @@ class VoxelPhantom:
         window = self._near_plane(n, z0_mm, reach)
         centres, vals = self._sparse
         h = centres[window] @ n - z0_mm
-        sel = window.start + np.nonzero(np.abs(h) < reach)[0]
-        h = h[sel - window.start]
-        w = slab_weights(h, n, d, profile, quadrature_scale=quadrature_scale)
+        near = np.nonzero(np.abs(h) < reach)[0]
+        w = slab_weights(h[near], n, d, profile, quadrature_scale=quadrature_scale)
         frame = _frame_with_z(n)
         m = self.subdivide
-        whole = (w != 0) if m == 1 else (w == 1.0)
+        keep = np.nonzero((w != 0) if m == 1 else (w == 1.0))[0]
+        sel = window.start + near[keep]
         total = self.box_transform(k) * self._nudft(
-            centres[sel][whole], vals[sel][whole] * w[whole], k, frame=frame
+            centres[sel], vals[sel] * w[keep], k, frame=frame
         )
         if m > 1:
-            cut = sel[(w != 0) & (w != 1.0)]
+            cut = window.start + near[(w != 0) & (w != 1.0)]
             grid = np.stack(np.meshgrid(*(np.arange(m),) * 3, indexing="ij")).reshape(3, -1).T
             offsets = d * ((grid + 0.5) / m - 0.5)
             sub = (centres[cut][:, None, :] + offsets[None, :, :]).reshape(-1, 3)
@@ -329,6 +346,32 @@ def _reach_mm(profile: SliceProfile) -> float:
     return profile.support_half_mm
 
 
+def _on_one_line(
+    k: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+    """``(c, e, t)`` with ``k[:, n] = c + t[n] e`` (``e`` a unit vector, ``c.e = 0``), or None.
+
+    The points (3, n) lie on one line when each is within ``1e-12`` of the
+    largest ``|k|`` of the line through the first point and the point
+    farthest from it (rounding of a rotated spoke is about 1e-16 of it); the
+    phase that distance can cost at 100 mm from the origin is below 1e-9.
+    """
+    if k.shape[1] < 2:
+        return None
+    first = k[:, 0]
+    apart = np.linalg.norm(k - first[:, None], axis=0)
+    far = int(np.argmax(apart))
+    if apart[far] == 0.0:
+        return None
+    e = (k[:, far] - first) / apart[far]
+    t = e @ k
+    c = first - (e @ first) * e
+    scale = float(np.max(np.abs(k)))
+    if float(np.max(np.abs(k - c[:, None] - np.outer(e, t)))) > 1e-12 * scale:
+        return None
+    return c, e, t
+
+
 def _frame_with_z(n: NDArray[np.float64]) -> NDArray[np.float64]:
     """A rotation whose third row is ``n``: it takes ``n`` to z."""
     helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -356,7 +399,11 @@ def slab_weights(
         out = np.where(np.abs(h_mm) <= half - spread, 1.0, 0.0)
         band = np.nonzero((np.abs(h_mm) > half - spread) & (np.abs(h_mm) < half + spread))[0]
         hb = h_mm[band]
-        out[band] = _uniform_sum_cdf(half - hb, widths) - _uniform_sum_cdf(-half - hb, widths)
+        if half >= spread:
+            # A cube meets at most one face, and S is symmetric (1 - CDF(-s) = CDF(s)).
+            out[band] = _uniform_sum_cdf(half - np.abs(hb), widths)
+        else:
+            out[band] = _uniform_sum_cdf(half - hb, widths) - _uniform_sum_cdf(-half - hb, widths)
         return out
     nu_max = profile.nu_max
     reach = float(np.max(np.abs(h_mm))) if h_mm.size else 0.0
@@ -375,10 +422,12 @@ def _uniform_sum_cdf(s: NDArray[np.float64], widths: NDArray[np.float64]) -> NDA
     for it (below 1e-4 of the largest).
     """
     m = len(widths)
-    total = np.zeros(np.shape(s))
-    shift = s + 0.5 * float(np.sum(widths))
-    for corner in np.ndindex(*(2,) * m):
-        e = np.asarray(corner, dtype=np.float64)
-        total += (-1.0) ** int(e.sum()) * np.maximum(shift - e @ widths, 0.0) ** m
-    cdf = total / (math.factorial(m) * float(np.prod(widths)))
+    corners = np.array(list(np.ndindex(*(2,) * m)), dtype=np.float64).reshape(-1, m)
+    signs = (-1.0) ** corners.sum(axis=1)
+    x = (np.asarray(s, dtype=np.float64) + 0.5 * float(np.sum(widths)))[..., None] - corners @ widths
+    np.maximum(x, 0.0, out=x)
+    power = x.copy()
+    for _ in range(m - 1):
+        power *= x
+    cdf = (power @ signs) / (math.factorial(m) * float(np.prod(widths)))
     return np.clip(cdf, 0.0, 1.0)

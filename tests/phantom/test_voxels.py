@@ -71,6 +71,38 @@ def test_transform_matches_the_brute_force_sum_up_to_its_known_error(block):
     assert np.abs(brute - ours * midpoint).max() / scale < 1e-10
 
 
+def _spoke_on_a_line(seed: int, offset: bool) -> np.ndarray:
+    """64 evenly spaced points of an oblique radial spoke (minus a coil frequency if ``offset``)."""
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=3)
+    e /= np.linalg.norm(e)
+    k = np.outer(e, np.linspace(-0.5, 0.5, 64, endpoint=False))
+    return k - (rng.uniform(-0.05, 0.05, (3, 1)) if offset else 0.0)
+
+
+@pytest.mark.parametrize("offset", [False, True])
+def test_transform_on_one_line_matches_the_direct_sum(block, offset):
+    """A spoke (the 1D Fourier-slice path) against the voxels' DFT summed term by term."""
+    k = _spoke_on_a_line(3, offset)
+    idx = np.stack(np.meshgrid(*(np.arange(m) for m in SHAPE), indexing="ij")).reshape(3, -1)
+    centres = block.origin_mm[:, None] + block.voxel_mm * idx
+    direct = np.exp(-2j * np.pi * (k.T @ centres)) @ block.values.ravel() * block.box_transform(k)
+    ours = block.kspace(*k)
+    assert np.abs(ours - direct).max() / np.abs(direct).max() < 1e-10
+
+
+@pytest.mark.parametrize("offset", [False, True])
+def test_slab_signal_on_one_line_matches_the_general_transform(block, offset):
+    """The 1D path against the 2D/3D one: one point off the line sends the rest there."""
+    n = Rotation.from_euler("xyz", [12.0, -7.0, 3.0], degrees=True).as_matrix()[2]
+    k = _spoke_on_a_line(4, offset)
+    off_line = np.hstack([k, [[0.01], [0.02], [0.03]]])
+    profile = SliceProfile(thickness_mm=3.0)
+    ours = block.slab_signal(k, n, 0.3, profile)
+    general = block.slab_signal(off_line, n, 0.3, profile)[:-1]
+    assert np.abs(ours - general).max() / np.abs(general).max() < 1e-10
+
+
 def test_transform_at_zero_is_the_sum_of_values(block):
     assert block.kspace(0.0, 0.0, 0.0).real == pytest.approx(block.values.sum(), rel=1e-12)
 
@@ -125,9 +157,9 @@ def test_oblique_weights_are_the_mean_of_the_profile_over_the_voxel():
     ax = (np.arange(60) + 0.5) / 60 - 0.5
     v = np.stack(np.meshgrid(ax, ax, ax, indexing="ij")).reshape(3, -1)
     s = n @ v
-    for kind in ("rectangular", "gaussian"):
-        profile = SliceProfile(kind=kind, thickness_mm=3.0)
-        h = np.array([-2.0, -1.3, 0.0, 0.9, 1.45, 1.9])
+    for kind, thickness in (("rectangular", 3.0), ("rectangular", 0.6), ("gaussian", 3.0)):
+        profile = SliceProfile(kind=kind, thickness_mm=thickness)
+        h = np.array([-2.0, -1.3, 0.0, 0.9, 1.45, 1.9]) * thickness / 3.0
         w = slab_weights(h, n, 1.0, profile)
         ref = np.array([profile.weight(hh + s).mean() for hh in h])
         np.testing.assert_allclose(w, ref, atol=3e-3)
