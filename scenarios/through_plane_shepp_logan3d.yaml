@@ -2,9 +2,8 @@
 # estimators) on the 3D Shepp-Logan head (phantoms/shepp_logan3d.yaml, slice1 at z = -25 mm through the
 # ventricles and small ellipsoids), scored inside the
 # head (metrics.mask: object, its default).
-# Slow: the ellipsoids cost about 4x the ACR's per spoke
-# (docs/phantoms.md, benchmarks/bench_phantoms.py); kept out of scenarios/*.yaml so that
-# `mrisim figures` does not run it. Run: mrisim run scenarios/anatomy/through_plane_shepp_logan3d.yaml
+# mrisim figures runs it into results/through_plane_shepp_logan3d/ beside results/through_plane/
+# (results/through_plane_discussion.md).
 name: through_plane_shepp_logan3d
 seed: 5
 phantom: shepp_logan3d

@@ -2,9 +2,8 @@
 # estimators) on the MNI152 brain (phantoms/mni152.yaml, slice1 at z = 18 mm through the
 # lateral ventricles), T1-weighted SPGR (TR 5 ms, 15 deg, TE 2 ms), scored inside the
 # brain (metrics.mask: object, the default for mni152) with GM/WM/CSF regions.
-# Slow: the voxel phantom's slice physics costs about 15x the ACR's per spoke
-# (docs/phantoms.md, benchmarks/bench_phantoms.py); kept out of scenarios/*.yaml so that
-# `mrisim figures` does not run it. Run: mrisim run scenarios/anatomy/through_plane_mni152.yaml
+# mrisim figures runs it into results/through_plane_mni152/ beside results/through_plane/
+# (results/through_plane_discussion.md).
 name: through_plane_mni152
 seed: 5
 phantom: mni152

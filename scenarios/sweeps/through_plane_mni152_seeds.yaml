@@ -1,0 +1,9 @@
+# scenarios/through_plane_mni152.yaml over 10 noise seeds: the motion is deterministic, the
+# seed changes the tracker noise. mrisim figures summarises the table into
+# results/through_plane_mni152/seeds_summary.json; results/through_plane_discussion.md reads it
+# beside the ACR phantom's sweep of the same scenario.
+name: through_plane_mni152_seeds
+scenario: ../through_plane_mni152.yaml
+output: ../../results/through_plane_mni152/seeds.csv
+grid:
+  seed: {range: [0, 10]}
