@@ -19,7 +19,7 @@ from typing import Any, TypeVar
 
 from tqdm import tqdm
 
-__all__ = ["parallel_map", "worker_count"]
+__all__ = ["parallel_map", "worker_count", "longest_first"]
 
 K = TypeVar("K", bound=Hashable)
 R = TypeVar("R")
@@ -28,6 +28,19 @@ R = TypeVar("R")
 def worker_count(workers: int | None, n_jobs: int) -> int:
     """Worker processes to use: ``workers`` (default all cores), at most one per job."""
     return max(1, min(workers or os.cpu_count() or 1, n_jobs))
+
+
+def longest_first(
+    jobs: Sequence[tuple[K, tuple[Any, ...]]], cost: Callable[[K], float]
+) -> list[tuple[K, tuple[Any, ...]]]:
+    """The jobs ordered by ``cost(key)``, the largest first (ties keep their order).
+
+    The longest-processing-time-first order: started in this order on ``W``
+    workers, the last job to finish ends at most ``4/3 - 1/(3W)`` times the
+    best possible finishing time (Graham 1969), where an unlucky order can
+    leave one worker running the longest job alone at the end.
+    """
+    return sorted(jobs, key=lambda job: -cost(job[0]))
 
 
 def parallel_map(

@@ -424,7 +424,8 @@ def _uniform_sum_cdf(s: NDArray[np.float64], widths: NDArray[np.float64]) -> NDA
     m = len(widths)
     corners = np.array(list(np.ndindex(*(2,) * m)), dtype=np.float64).reshape(-1, m)
     signs = (-1.0) ** corners.sum(axis=1)
-    x = (np.asarray(s, dtype=np.float64) + 0.5 * float(np.sum(widths)))[..., None] - corners @ widths
+    shift = np.asarray(s, dtype=np.float64) + 0.5 * float(np.sum(widths))
+    x = shift[..., None] - corners @ widths
     np.maximum(x, 0.0, out=x)
     power = x.copy()
     for _ in range(m - 1):

@@ -44,6 +44,7 @@ from mrisim.experiments.latency.report import (
     write_rows_csv,
 )
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
+from mrisim.experiments.parallel import longest_first
 from mrisim.experiments.runner import (
     Batch,
     FileExperiment,
@@ -354,6 +355,13 @@ class LatencyExperiment(FileExperiment):
             if key != tune_key
             for label, est in self.chosen.items()
         ]
+        # the longest first, by each chosen variant's step times on the tuning recording
+        step_ms = {
+            label: tuned[(label, best_of[label])].update_ms
+            + len(lat_s) * np.nan_to_num(tuned[(label, best_of[label])].predict_ms)
+            for label in self.chosen
+        }
+        jobs = longest_first(jobs, lambda key: step_ms[key[1]] * traces[key[0]].t_s.size)
         self.n_eval_jobs = len(jobs)
         evaluated = yield Batch(track_latencies, jobs, f"latency {spec.name}: evaluation")
         for label in self.chosen:

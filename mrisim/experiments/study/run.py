@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
+from mrisim.experiments.parallel import longest_first
 from mrisim.experiments.runner import (
     Batch,
     FileExperiment,
@@ -117,7 +118,7 @@ class StudyExperiment(FileExperiment):
             for v in self.variants
         ]
         cost = {v.key: _job_cost(v) for v in self.variants}
-        jobs.sort(key=lambda job: -cost[job[0][1:]])
+        jobs = longest_first(jobs, lambda key: cost[key[1:]])
         t_track = time.perf_counter()
         self.results = yield Batch(track_variant, jobs, f"study {spec.name}")  # type: ignore[assignment]
         self.track_s = time.perf_counter() - t_track
