@@ -64,6 +64,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     run.add_argument("--ismrmrd", action="store_true", help="also write ISMRMRD raw data")
     run.add_argument("--nifti", action="store_true", help="also write NIfTI images")
+    run.add_argument(
+        "--workers",
+        type=int,
+        help="processes to score the estimators in (default: all cores when the run is "
+        "large enough to pay for them, else 1)",
+    )
     val = command("validate", "check a scenario file as run would, and exit")
     val.add_argument("scenario", type=Path)
     val.add_argument("--out", type=Path, help="output folder to check (default mrisim-runs/NAME)")
@@ -132,15 +138,18 @@ def _reopen_closed_streams() -> None:
 def _cmd_run(args: argparse.Namespace) -> int:
     from mrisim.export.layout import ExportFailed
     from mrisim.output import output_lock
-    from mrisim.run.builder import check_scenario, load_scenario, run_scenario
+    from mrisim.run.builder import check_scenario, load_scenario, run_scenario, run_workers
     from mrisim.run.folder import write_run
     from mrisim.run.metrics import metrics_table
 
+    _check_workers(args.workers)
     scenario = load_scenario(args.scenario)
     out = _checked_output(args, scenario)
     check_scenario(scenario, output_dir=out, ismrmrd=args.ismrmrd, nifti=args.nifti)
     with output_lock(out, where="--out" if args.out is not None else str(out)):
-        run = run_scenario(scenario, progress=not args.no_progress)
+        run = run_scenario(
+            scenario, progress=not args.no_progress, workers=run_workers(scenario, args.workers)
+        )
         try:
             write_run(run, out, ismrmrd=args.ismrmrd, nifti=args.nifti)
         except ExportFailed as exc:  # the run's own results are written: report it after them

@@ -2,8 +2,8 @@
 
 - :mod:`~mrisim.experiments.runner`: the ``Experiment`` protocol and
   :func:`~mrisim.experiments.runner.run_experiment`, which every kind goes through
-  (timer, output folder, jobs through the parallel map, rows, atomic write);
-- :mod:`~mrisim.experiments.parallel`: the one parallel map (local processes or dask);
+  (timer, output folder, jobs through the one parallel map,
+  :mod:`mrisim.parallel`, rows, atomic write);
 - :mod:`~mrisim.experiments.points`: one scenario point into metric rows (sweeps,
   robustness studies);
 - :mod:`~mrisim.experiments.traces`: one tracking-only simulation (tracking and

@@ -7,7 +7,7 @@ Every experiment is run the same way by :func:`run_experiment`:
    file's ``output``, else ``mrisim-runs/NAME``; :func:`mrisim.output.study_output_dir`)
    and checked before anything runs;
 3. the experiment's jobs go, batch by batch, through the one
-   :func:`~mrisim.experiments.parallel.parallel_map` (local processes or a
+   :func:`~mrisim.parallel.parallel_map` (local processes or a
    dask.distributed scheduler); a batch may depend on the results of the one
    before (the latency study tunes, then evaluates);
 4. the results become rows (:meth:`Experiment.rows`) and are written: into a
@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
-from mrisim.experiments.parallel import parallel_map, worker_count
 from mrisim.output import atomic_output_dir, check_output_dir, output_lock
+from mrisim.parallel import parallel_map, worker_count
 
 __all__ = [
     "Batch",

@@ -43,7 +43,7 @@ from mrisim.output import (
     run_output_dir,
 )
 from mrisim.reproduce.readme import check_report_writable, write_results_readme
-from mrisim.run.builder import check_scenario, load_scenario, run_scenario
+from mrisim.run.builder import check_scenario, load_scenario, run_scenario, run_workers
 from mrisim.run.folder import write_json, write_run
 
 __all__ = ["regenerate", "TIMINGS_FILE"]
@@ -152,7 +152,7 @@ def regenerate(
 
     for scenario in scenarios:
         t = time.perf_counter()
-        run = run_scenario(scenario, progress=progress)
+        run = run_scenario(scenario, progress=progress, workers=run_workers(scenario, workers))
         write_run(run, run_output_dir(scenario.name, results_dir=results_dir))
         _stage(timings, f"scenario {scenario.name}", t)
 

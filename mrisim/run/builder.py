@@ -24,10 +24,11 @@ import numpy as np
 
 from mrisim.errors import MrisimInputError
 from mrisim.estimators import Estimator, build_estimator
-from mrisim.estimators.registry import params_model
+from mrisim.estimators.registry import label_of, params_model
 from mrisim.export.layout import export_problem
 from mrisim.geometry.pose import Pose
 from mrisim.motion.model import Motion, build_motion, check_reach, replay_gaps
+from mrisim.parallel import parallel_map, worker_count
 from mrisim.phantom.files import AnyPhantom, load_phantom
 from mrisim.phantom.slice_profile import SliceProfile
 from mrisim.phantom.tissue import Sequence
@@ -37,7 +38,18 @@ from mrisim.recon.nufft import Reconstructor
 from mrisim.run.hybrid import HybridOptions, ReacquireOptions
 from mrisim.run.metrics import ScoreMask
 from mrisim.run.resources import RunSize, check_resources, run_size
-from mrisim.run.simulation import EstimatorEntry, RunInfo, RunInputs, RunResult, simulate
+from mrisim.run.simulation import (
+    EstimatorEntry,
+    GoldStandard,
+    Outcome,
+    RunInfo,
+    RunInputs,
+    RunResult,
+    gold_standard,
+    run_result,
+    score_estimator,
+    simulate,
+)
 from mrisim.scanner.coils import CoilArray, birdcage_array
 from mrisim.scanner.receive import ReceiveChain, build_receive_chain
 from mrisim.scanner.scanner import Scanner
@@ -64,6 +76,7 @@ __all__ = [
     "parse_scenario",
     "prepare",
     "run_scenario",
+    "run_workers",
     "score_mask",
 ]
 
@@ -237,9 +250,11 @@ def hybrid_options(config: RetrospectiveConfig) -> HybridOptions | None:
 def _estimator_entries(scenario: Scenario, truth: Motion) -> tuple[EstimatorEntry, ...]:
     """The scenario's estimators, in order, each built when the run comes to it."""
     source = scenario.source or "<scenario>"
+    # the label with the scenario's folder searched: a plug-in beside it is named by its
+    # class's ``name`` whether or not this process has imported it yet (a worker has not)
     return tuple(
         EstimatorEntry(
-            spec.label,
+            label_of(spec.kind, spec.name, search_dir=scenario.base_dir),
             spec.kind,
             partial(
                 build_estimator,
@@ -511,12 +526,36 @@ def _build_motion(scenario: Scenario, rng: np.random.Generator) -> Motion:
     )
 
 
-def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
+#: Spoke samples to record (spokes x readout x coils x estimators) from which a run with
+#: several estimators pays for worker processes: starting one (imports, the numba
+#: cache) costs about what recording 2e6 samples of the planar ACR model does.
+POOL_MIN_SAMPLES = 2_000_000
+
+
+def run_workers(scenario: Scenario, workers: int | None = None) -> int:
+    """Processes to score a scenario's estimators in: ``workers``, or by default all
+    cores when the run has several estimators and enough to record to pay for them
+    (:data:`POOL_MIN_SAMPLES`), else one."""
+    n = len(scenario.estimators)
+    if workers is not None:
+        return worker_count(workers, n)
+    acq = scenario.acquisition
+    coils = acq.coils.count if acq.coils is not None else 1
+    samples = acq.n_spokes * acq.oversampling * scenario.image.n * coils * n
+    return worker_count(None, n) if samples >= POOL_MIN_SAMPLES else 1
+
+
+def run_scenario(scenario: Scenario, *, progress: bool = False, workers: int = 1) -> RunResult:
     """Simulate every estimator of a scenario and score it against the gold standard.
 
     :func:`check_scenario`, :func:`prepare`, then
     :func:`mrisim.run.simulation.simulate` (failed estimators, coils, noise
-    and the hybrid pass are described there).
+    and the hybrid pass are described there). With ``workers`` > 1 the
+    estimators are scored in that many processes through the one parallel
+    map (:func:`mrisim.parallel.parallel_map`), each process building the
+    run's inputs and gold standard once from the scenario: every estimator
+    depends only on those and its own index, so the result is the same bit for
+    bit (:func:`run_workers` chooses a count for the command line).
 
     Raises
     ------
@@ -524,4 +563,28 @@ def run_scenario(scenario: Scenario, *, progress: bool = False) -> RunResult:
         Whatever :func:`check_scenario` rejects, before anything is simulated.
     """
     check_scenario(scenario)
-    return simulate(prepare(scenario), progress=progress)
+    n_workers = worker_count(workers, len(scenario.estimators))
+    if n_workers == 1:
+        return simulate(prepare(scenario), progress=progress)
+    jobs = [(i, (scenario, i)) for i in range(len(scenario.estimators))]
+    outcomes = dict(
+        parallel_map(
+            _score_in_worker, jobs, workers=n_workers, progress=progress, desc="estimators"
+        )
+    )
+    inputs = prepare(scenario)
+    return run_result(inputs, gold_standard(inputs), outcomes)
+
+
+#: A worker's prepared run: (the scenario's JSON, its inputs and gold standard).
+_PREPARED: list[tuple[str, RunInputs, GoldStandard]] = []
+
+
+def _score_in_worker(scenario: Scenario, index: int) -> Outcome:
+    """Estimator ``index`` of ``scenario``, in a worker that prepares each scenario once."""
+    key = scenario.model_dump_json() + f"|{scenario.source}|{scenario.base_dir}"
+    if not _PREPARED or _PREPARED[0][0] != key:
+        inputs = prepare(scenario)
+        _PREPARED[:] = [(key, inputs, gold_standard(inputs))]
+    _, inputs, gold = _PREPARED[0]
+    return score_estimator(inputs, gold, index)

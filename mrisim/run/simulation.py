@@ -43,10 +43,15 @@ __all__ = [
     "EstimatorEntry",
     "EstimatorResult",
     "EstimatorFailure",
+    "GoldStandard",
     "NoiseFloor",
+    "Outcome",
     "RunInfo",
     "RunResult",
     "RunInputs",
+    "gold_standard",
+    "run_result",
+    "score_estimator",
     "simulate",
 ]
 
@@ -294,6 +299,45 @@ class RunResult:
         return out
 
 
+@dataclass(frozen=True)
+class GoldStandard:
+    """What every estimator of a run is scored against.
+
+    Attributes
+    ----------
+    kspace, image : ndarray
+        The motion-free acquisition and its reconstruction.
+    scorer : ImageScorer
+        NRMSE and SSIM inside the run's mask.
+    noise_sigma : float
+        The thermal noise's sigma (0 without noise).
+    noise : ThermalNoise or None
+        The run's noise, drawn per estimator by its index.
+    noise_floor : NoiseFloor or None
+        The gold standard's k-space with the shared realisation, reconstructed.
+    """
+
+    kspace: NDArray[np.complex128]
+    image: NDArray[np.complex128]
+    scorer: ImageScorer
+    noise_sigma: float
+    noise: ThermalNoise | None
+    noise_floor: NoiseFloor | None
+
+
+#: One estimator's outcome: its result, or what made it fail.
+Outcome = EstimatorResult | EstimatorFailure
+
+
+def gold_standard(inputs: RunInputs) -> GoldStandard:
+    """The run's gold standard, scorer and noise (the same in every process that builds it)."""
+    gold_kspace = inputs.scanner.motion_free()
+    gold_image = inputs.combiner.reconstruct(inputs.reconstructor, gold_kspace)
+    scorer = inputs.score_mask.scorer(gold_image)
+    sigma, noise, floor = _noise(inputs, gold_kspace, gold_image, scorer)
+    return GoldStandard(gold_kspace, gold_image, scorer, sigma, noise, floor)
+
+
 def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
     """Scan every estimator of a run, reconstruct and score it against the gold standard.
 
@@ -308,39 +352,69 @@ def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
     realisation); with :attr:`RunInputs.hybrid` each also gets the hybrid
     pass (:mod:`mrisim.run.hybrid`).
 
+    Each estimator depends only on the inputs and its own index
+    (:func:`score_estimator`), so the estimators may as well be scored in
+    other processes and gathered with :func:`run_result`
+    (:func:`mrisim.run.builder.run_scenario` with ``workers``): the same
+    result, bit for bit.
+
     Raises
     ------
     MrisimInputError
         An estimator's constructor rejected its input.
     """
-    gold_kspace = inputs.scanner.motion_free()
-    gold_image = inputs.combiner.reconstruct(inputs.reconstructor, gold_kspace)
-    scorer = inputs.score_mask.scorer(gold_image)
-    sigma, noise, floor = _noise(inputs, gold_kspace, gold_image, scorer)
+    gold = gold_standard(inputs)
+    outcomes = {
+        i: score_estimator(inputs, gold, i, progress=progress)
+        for i in range(len(inputs.estimators))
+    }
+    return run_result(inputs, gold, outcomes)
+
+
+def score_estimator(
+    inputs: RunInputs, gold: GoldStandard, index: int, *, progress: bool = False
+) -> Outcome:
+    """Estimator ``index`` of the run: built, scanned, reconstructed and scored, or its failure.
+
+    Raises
+    ------
+    MrisimInputError
+        Its constructor rejected its input.
+    """
+    entry = inputs.estimators[index]
+    label = entry.label
+    try:
+        try:
+            estimator = entry.build()
+        except MrisimInputError:
+            raise
+        except Exception as exc:  # a plug-in's constructor: it costs only itself
+            raise EstimatorFailed(label, None, exc, stage="construction") from exc
+        return _score(
+            inputs, gold.image, gold.scorer, label, index, estimator, gold.noise, progress
+        )
+    except EstimatorFailed as exc:
+        return EstimatorFailure(label, exc.message)
+
+
+def run_result(inputs: RunInputs, gold: GoldStandard, outcomes: dict[int, Outcome]) -> RunResult:
+    """The finished run from every estimator's outcome (keyed by its index), in the run's order."""
     results: dict[str, EstimatorResult] = {}
     failures: dict[str, EstimatorFailure] = {}
     for i, entry in enumerate(inputs.estimators):
-        label = entry.label
-        try:
-            try:
-                estimator = entry.build()
-            except MrisimInputError:
-                raise
-            except Exception as exc:  # a plug-in's constructor: it costs only itself
-                raise EstimatorFailed(label, None, exc, stage="construction") from exc
-            results[label] = _score(
-                inputs, gold_image, scorer, label, i, estimator, noise, progress
-            )
-        except EstimatorFailed as exc:
-            failures[label] = EstimatorFailure(label, exc.message)
+        outcome = outcomes[i]
+        if isinstance(outcome, EstimatorFailure):
+            failures[entry.label] = outcome
+        else:
+            results[entry.label] = outcome
     return RunResult(
         inputs,
-        gold_kspace,
-        gold_image,
+        gold.kspace,
+        gold.image,
         results,
         failures,
-        noise_sigma=sigma,
-        noise_floor=floor,
+        noise_sigma=gold.noise_sigma,
+        noise_floor=gold.noise_floor,
     )
 
 

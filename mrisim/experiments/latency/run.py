@@ -44,7 +44,6 @@ from mrisim.experiments.latency.report import (
     write_rows_csv,
 )
 from mrisim.experiments.latency.spec import LatencySpec, load_latency, with_params
-from mrisim.experiments.parallel import longest_first
 from mrisim.experiments.runner import (
     Batch,
     FileExperiment,
@@ -52,6 +51,7 @@ from mrisim.experiments.runner import (
     RunContext,
 )
 from mrisim.experiments.traces import track_motion, tracker_samples
+from mrisim.parallel import longest_first
 from mrisim.run.builder import parse_scenario, run_scenario
 from mrisim.run.folder import write_json
 from mrisim.run.metrics import pose_errors

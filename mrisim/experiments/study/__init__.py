@@ -12,7 +12,7 @@ the convergence time after it). The stages, one module each:
   segmentation, subsampling;
 - :mod:`~mrisim.experiments.study.criteria`: the MFT, the criteria, one run's row;
 - :mod:`~mrisim.experiments.study.run`: :func:`run_study`, the tracking jobs through
-  :func:`mrisim.experiments.parallel.parallel_map`, results keyed by ``(trace, label, value)``;
+  :func:`mrisim.parallel.parallel_map`, results keyed by ``(trace, label, value)``;
 - :mod:`~mrisim.experiments.study.report`: ``criteria.csv``, ``criteria.json``,
   ``README_section.md`` and the text table;
 - :mod:`~mrisim.experiments.study.figures`: ``tradeoff.png`` and ``tracking_TRACE_LABEL.png``.

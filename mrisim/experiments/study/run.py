@@ -30,7 +30,6 @@ from numpy.typing import NDArray
 
 from mrisim.estimators import EstimatorSpec, build_estimator
 from mrisim.estimators.feed import track
-from mrisim.experiments.parallel import longest_first
 from mrisim.experiments.runner import (
     Batch,
     FileExperiment,
@@ -55,6 +54,7 @@ from mrisim.experiments.study.spec import (
 )
 from mrisim.experiments.study.traces import simulate_traces, subsample_trace
 from mrisim.experiments.traces import tracker_samples
+from mrisim.parallel import longest_first
 from mrisim.run.folder import write_json
 from mrisim.tracker.samples import TrackerSetup
 

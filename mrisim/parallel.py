@@ -1,4 +1,4 @@
-"""The one parallel map of mrisim: sweeps and studies run their jobs through it.
+"""The one parallel map of mrisim: a run's estimators, sweeps and studies run their jobs through it.
 
 Jobs run in this process (one worker), in local worker processes, or on a
 running dask.distributed cluster (``scheduler=ADDRESS``), with no other

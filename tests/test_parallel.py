@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mrisim.experiments.parallel import longest_first, parallel_map
+from mrisim.parallel import longest_first, parallel_map
 
 
 def _square(x: int) -> int:
