@@ -12,6 +12,13 @@ an in-plane shift is a pure phase ramp that the image shows as a shift, a
 through-plane one changes what the slab cuts. Prints NRMSE per mm and per
 degree (the NRMSE at the given size divided by it). Small grid by default
 (64 x 64, 100 golden-angle spokes, adjoint NUFFT with ramp weights).
+
+``--residuals FILE.h5 [FILE.h5 ...]`` instead reads runs' ``results.h5`` and
+prints, per estimator, the mean absolute residual of the slice per degree of
+freedom over the spokes: with ``Q = R_hat^T R`` and ``delta = R_hat^T (d -
+d_hat)`` (the object's pose in the FOV frame the scanner applied), the shift
+``delta`` (mm) and the rotation vector of ``Q`` (deg), each component in the
+FOV frame (x, y in-plane; z through the slab).
 """
 
 from __future__ import annotations
@@ -47,13 +54,40 @@ def residual(dof: str, mm: float, deg: float) -> Pose:
     return Pose.from_euler_deg(rot, shift)
 
 
+def print_residuals(path: str) -> None:
+    """Per estimator of a run's results.h5, the mean |residual| per degree of freedom."""
+    import h5py
+    from scipy.spatial.transform import Rotation
+
+    with h5py.File(path, "r") as f:
+        r_true = f["truth/rotation"][()]
+        d_true = f["truth/translation_mm"][()]
+        print(path)
+        print(
+            f"{'estimator':<12}"
+            + "".join(f"{d + (' deg' if d[0] == 'r' else ' mm'):>10}" for d in DOFS)
+        )
+        for label, g in f["estimators"].items():
+            r_hat, d_hat = g["rotation"][()], g["translation_mm"][()]
+            q = np.einsum("sji,sjk->sik", r_hat, r_true)
+            delta = np.einsum("sji,sj->si", r_hat, d_true - d_hat)
+            rotvec = np.degrees(Rotation.from_matrix(q).as_rotvec())
+            row = np.concatenate([np.abs(delta).mean(0), np.abs(rotvec).mean(0)])
+            print(f"{label:<12}" + "".join(f"{v:>10.4f}" for v in row))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=64)
     parser.add_argument("--spokes", type=int, default=100)
     parser.add_argument("--mm", type=float, default=1.0)
     parser.add_argument("--deg", type=float, default=1.0)
+    parser.add_argument("--residuals", nargs="+", metavar="RESULTS_H5", help="runs to read")
     args = parser.parse_args()
+    if args.residuals:
+        for path in args.residuals:
+            print_residuals(path)
+        return
     traj = RadialTrajectory(
         n_spokes=args.spokes, n=args.n, fov_mm=250.0, oversampling=2, ordering="golden"
     )

@@ -82,7 +82,11 @@ class ReceiveChain:
 
         Bit for bit :meth:`signal` spoke by spoke, in batches of spokes of at
         most ``POINTS_PER_BATCH`` points handed to the signal model (the
-        coils' shifted points counted; at least one spoke).
+        coils' shifted points counted; at least one spoke). That holds for the
+        analytic phantoms, evaluated point by point; the voxel phantom's NUFFT
+        depends on the points it is handed to within its tolerance (1e-7
+        relative), which is why the gold standard is recorded in these same
+        batches (:meth:`mrisim.scanner.scanner.Scanner.motion_free`).
         """
         k = np.asarray(k_fov, dtype=np.float64)
         n_spokes = k.shape[1]

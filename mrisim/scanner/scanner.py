@@ -84,10 +84,16 @@ class Scanner:
         return int(self.kx.shape[0])
 
     def motion_free(self) -> NDArray[np.complex128]:
-        """Every spoke with zero residual motion (the gold standard; with one coil the
-        oracle's acquisition, bit for bit)."""
+        """Every spoke with zero residual motion: the gold standard.
+
+        Recorded as :meth:`record` records, in the same batches of spokes, so
+        that it is the oracle's acquisition bit for bit also where the
+        object's transform of a batch depends on the batch (a NUFFT over the
+        voxel phantom's voxels is exact only to its tolerance).
+        """
         k = np.stack([self.kx, self.ky])
-        return self.receive.signal(self.physics, k, Pose.identity(), Pose.identity())
+        poses = [Pose.identity()] * self.n_spokes
+        return self.receive.signal_spokes(self.physics, k, poses, poses)
 
     def record(
         self,

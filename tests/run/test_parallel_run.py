@@ -45,8 +45,14 @@ SCENARIO = {
         "snr": 40.0,
     },
     "motion": [
-        {"type": "nod", "axis": "z", "amplitude_deg": 4.0, "onset_s": 0.05,
-         "duration_s": 0.15, "translation_mm": [1.5, -1.0, 0.5]},
+        {
+            "type": "nod",
+            "axis": "z",
+            "amplitude_deg": 4.0,
+            "onset_s": 0.05,
+            "duration_s": 0.15,
+            "translation_mm": [1.5, -1.0, 0.5],
+        },
     ],  # fmt: skip
     "tracker": {"sigma_mm": 0.1, "sigma_vectors": 0.01},
     "retrospective": {"enabled": True},

@@ -5,6 +5,7 @@ import copy
 
 import numpy as np
 import pytest
+import yaml
 
 from mrisim.geometry.pose import Pose
 from mrisim.phantom.files import load_phantom
@@ -253,3 +254,25 @@ def test_batched_recording_is_the_per_spoke_recording_bit_for_bit(physics, coils
         )
         assert acq.kspace.shape == ref.shape and np.abs(ref).max() > 0
         np.testing.assert_array_equal(acq.kspace, ref)
+
+
+@pytest.mark.parametrize("physics", ["slice", "planar"])
+def test_the_oracle_records_the_voxel_brain_gold_standard_bit_for_bit(
+    physics, tmp_path, monkeypatch
+):
+    """A NUFFT over voxels depends on the batch it is handed (it is exact only to its
+    tolerance): the gold standard is recorded in the oracle's batches, so it is the
+    oracle's acquisition bit for bit, and the oracle scores exactly 0."""
+    brain = {"dimensions": 3, "kind": "mni152", "slices": {"slice1": 18.0}}
+    brain["crop_mm"] = [[-40.0, 40.0], [-50.0, 30.0], [8.0, 28.0]]
+    (tmp_path / "brain.yaml").write_text(yaml.safe_dump(brain))
+    data = copy.deepcopy(SMALL)
+    data["phantom"] = "brain.yaml"
+    data["image"] = {"n": 32, "fov_mm": 120.0}
+    data["acquisition"].update({"n_spokes": 24, "physics": physics, "slice_position": "slice1"})
+    data["estimators"] = ["oracle", "none"]
+    monkeypatch.setattr("mrisim.scanner.receive.POINTS_PER_BATCH", 7 * 2 * 32)  # 7 spokes
+    run = run_scenario(parse_scenario(data, source="s.yaml", base_dir=tmp_path))
+    assert run.estimators["oracle"].nrmse == 0.0
+    np.testing.assert_array_equal(run.estimators["oracle"].acquisition.kspace, run.gold_kspace)
+    assert run.estimators["none"].nrmse > 0.01
