@@ -49,6 +49,7 @@ from mrisim.run.simulation import (
     run_result,
     score_estimator,
     simulate,
+    with_noise_floor,
 )
 from mrisim.scanner.coils import CoilArray, birdcage_array
 from mrisim.scanner.receive import ReceiveChain, build_receive_chain
@@ -566,25 +567,29 @@ def run_scenario(scenario: Scenario, *, progress: bool = False, workers: int = 1
     n_workers = worker_count(workers, len(scenario.estimators))
     if n_workers == 1:
         return simulate(prepare(scenario), progress=progress)
-    jobs = [(i, (scenario, i)) for i in range(len(scenario.estimators))]
-    outcomes = dict(
-        parallel_map(
-            _score_in_worker, jobs, workers=n_workers, progress=progress, desc="estimators"
-        )
+    # the gold standard with its noise floor is a job too, so that no process waits on it
+    jobs = [("gold", (scenario, None))] + [
+        (i, (scenario, i)) for i in range(len(scenario.estimators))
+    ]
+    done = dict(
+        parallel_map(_run_part, jobs, workers=n_workers, progress=progress, desc="estimators")
     )
-    inputs = prepare(scenario)
-    return run_result(inputs, gold_standard(inputs), outcomes)
+    gold = done.pop("gold")
+    return run_result(prepare(scenario), gold, done)
 
 
 #: A worker's prepared run: (the scenario's JSON, its inputs and gold standard).
 _PREPARED: list[tuple[str, RunInputs, GoldStandard]] = []
 
 
-def _score_in_worker(scenario: Scenario, index: int) -> Outcome:
-    """Estimator ``index`` of ``scenario``, in a worker that prepares each scenario once."""
+def _run_part(scenario: Scenario, index: int | None) -> Outcome | GoldStandard:
+    """Estimator ``index`` of ``scenario``, or (None) its gold standard with the noise floor,
+    in a worker that prepares each scenario once."""
     key = scenario.model_dump_json() + f"|{scenario.source}|{scenario.base_dir}"
     if not _PREPARED or _PREPARED[0][0] != key:
         inputs = prepare(scenario)
-        _PREPARED[:] = [(key, inputs, gold_standard(inputs))]
+        _PREPARED[:] = [(key, inputs, gold_standard(inputs, noise_floor=False))]
     _, inputs, gold = _PREPARED[0]
+    if index is None:
+        return with_noise_floor(inputs, gold)
     return score_estimator(inputs, gold, index)

@@ -53,6 +53,7 @@ __all__ = [
     "run_result",
     "score_estimator",
     "simulate",
+    "with_noise_floor",
 ]
 
 
@@ -329,13 +330,32 @@ class GoldStandard:
 Outcome = EstimatorResult | EstimatorFailure
 
 
-def gold_standard(inputs: RunInputs) -> GoldStandard:
-    """The run's gold standard, scorer and noise (the same in every process that builds it)."""
+def gold_standard(inputs: RunInputs, *, noise_floor: bool = True) -> GoldStandard:
+    """The run's gold standard, scorer and noise (the same in every process that builds it).
+
+    ``noise_floor=False`` leaves out the noise floor's reconstruction, which
+    scoring an estimator does not need (a worker's copy; :func:`with_noise_floor`
+    adds it).
+    """
     gold_kspace = inputs.scanner.motion_free()
     gold_image = inputs.combiner.reconstruct(inputs.reconstructor, gold_kspace)
     scorer = inputs.score_mask.scorer(gold_image)
-    sigma, noise, floor = _noise(inputs, gold_kspace, gold_image, scorer)
-    return GoldStandard(gold_kspace, gold_image, scorer, sigma, noise, floor)
+    sigma, noise = _noise(inputs, gold_kspace)
+    gold = GoldStandard(gold_kspace, gold_image, scorer, sigma, noise, None)
+    return with_noise_floor(inputs, gold) if noise_floor else gold
+
+
+def with_noise_floor(inputs: RunInputs, gold: GoldStandard) -> GoldStandard:
+    """``gold`` with the noise floor: its k-space with the shared realisation, reconstructed
+    and scored (none without thermal noise)."""
+    if inputs.receive.noise_entropy is None:  # drawn exactly when there is noise
+        return gold
+    noisy = inputs.receive.add_noise(gold.kspace, gold.noise, 0)
+    image = inputs.combiner.reconstruct(inputs.reconstructor, noisy)
+    floor = NoiseFloor(
+        image, gold.scorer.nrmse(image, gold.image), gold.scorer.ssim(image, gold.image)
+    )
+    return replace(gold, noise_floor=floor)
 
 
 def simulate(inputs: RunInputs, *, progress: bool = False) -> RunResult:
@@ -481,15 +501,12 @@ def _score(
 
 
 def _noise(
-    inputs: RunInputs,
-    gold_kspace: NDArray[np.complex128],
-    gold_image: NDArray,
-    scorer: ImageScorer,
-) -> tuple[float, ThermalNoise | None, NoiseFloor | None]:
-    """The noise sigma, the run's noise and its floor (zeros and None without noise)."""
+    inputs: RunInputs, gold_kspace: NDArray[np.complex128]
+) -> tuple[float, ThermalNoise | None]:
+    """The noise sigma and the run's noise (0 and None without noise)."""
     chain, combiner, info = inputs.receive, inputs.combiner, inputs.info
     if chain.noise_entropy is None:  # drawn exactly when there is noise
-        return 0.0, None, None
+        return 0.0, None
     rendered = None
     if info.snr and isinstance(inputs.phantom, Phantom3D):  # the slice's own reference image
         rendered = np.abs(combiner.reference_image(inputs.reconstructor, gold_kspace))
@@ -502,9 +519,4 @@ def _noise(
         noise_sigma=info.noise_sigma,
         rendered_phantom=rendered,
     )
-    noise = chain.thermal_noise(sigma)
-    floor_image = combiner.reconstruct(inputs.reconstructor, chain.add_noise(gold_kspace, noise, 0))
-    floor = NoiseFloor(
-        floor_image, scorer.nrmse(floor_image, gold_image), scorer.ssim(floor_image, gold_image)
-    )
-    return sigma, noise, floor
+    return sigma, chain.thermal_noise(sigma)
