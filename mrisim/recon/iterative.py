@@ -145,12 +145,19 @@ class ToeplitzNormal:
         self._kernel_hat = scipy.fft.fft2(np.fft.ifftshift(pixel_mm**2 * kernel))
 
     def apply_modes(self, modes: NDArray[np.complex128]) -> NDArray[np.complex128]:
-        """``T f`` for mode arrays ``(..., n, n)``: one zero-padded FFT pair."""
-        n = self.n
-        padded = np.zeros((*modes.shape[:-2], 2 * n, 2 * n), dtype=np.complex128)
-        padded[..., :n, :n] = modes
-        out = scipy.fft.ifft2(self._kernel_hat * scipy.fft.fft2(padded))
-        return out[..., :n, :n]
+        """``T f`` for mode arrays ``(..., n, n)``: one zero-padded FFT pair, pruned.
+
+        The 2n x 2n FFT of the zero-padded modes transforms only the n rows
+        that are not zero along the last axis, and the inverse only the n rows
+        that are kept: 3n 1D transforms each way instead of 4n, the same
+        result up to rounding.
+        """
+        n, m = self.n, 2 * self.n
+        rows = scipy.fft.fft(modes, n=m, axis=-1)  # (..., n, 2n), zero-padded
+        spectrum = scipy.fft.fft(rows, n=m, axis=-2)  # (..., 2n, 2n)
+        spectrum *= self._kernel_hat
+        kept = scipy.fft.ifft(spectrum, axis=-2, overwrite_x=True)[..., :n, :]
+        return scipy.fft.ifft(kept, axis=-1)[..., :n]
 
     def __call__(self, img: ArrayLike) -> NDArray[np.complex128]:
         """``A^H W A x / D^2`` for an image ``img[y, x]`` (n, n), or a stack (..., n, n)."""
