@@ -528,8 +528,9 @@ def _build_motion(scenario: Scenario, rng: np.random.Generator) -> Motion:
 
 
 #: Spoke samples to record (spokes x readout x coils x estimators) from which a run with
-#: several estimators pays for worker processes: starting one (imports, the numba
-#: cache) costs about what recording 2e6 samples of the planar ACR model does.
+#: several estimators pays for worker processes (starting them, importing and preparing
+#: the run in each, costs seconds): measured in docs/scenarios.md, quickstart (6e5) is
+#: slower with two and paper_fig2 (2.06e6) faster.
 POOL_MIN_SAMPLES = 2_000_000
 
 
