@@ -166,3 +166,47 @@ def test_utf8_with_a_bom_reads_for_scenarios_and_traces(tmp_path, small_scenario
     path = tmp_path / "scenario.yaml"
     path.write_bytes("\ufeff".encode() + yaml.safe_dump(small_scenario).encode())
     assert main(["validate", str(path)]) == 0, capsys.readouterr().err
+
+
+TWINS = """
+from mrisim.geometry.pose import Pose
+
+
+class _Still:
+    name = "twin"
+
+    def reset(self, setup):
+        pass
+
+    def update(self, sample):
+        pass
+
+    def predict(self, t_s):
+        return Pose.identity()
+
+
+class First(_Still):
+    pass
+
+
+class Second(_Still):
+    pass
+"""
+
+
+def test_two_plugins_of_one_name_are_refused_before_one_replaces_the_other(
+    tmp_path, small_scenario, write_yaml, capsys
+):
+    """Both classes say ``name = "twin"``: a plug-in's label is its class's ``name``, so the
+    two would share one entry of the results."""
+    (tmp_path / "twin_plugins.py").write_text(TWINS)
+    small_scenario["estimators"] = [
+        {"kind": "twin_plugins:First"},
+        {"kind": "twin_plugins:Second"},
+    ]
+    _check(
+        tmp_path,
+        write_yaml(small_scenario),
+        "estimator names must be unique; repeated: twin",
+        capsys,
+    )
