@@ -168,28 +168,16 @@ def test_utf8_with_a_bom_reads_for_scenarios_and_traces(tmp_path, small_scenario
     assert main(["validate", str(path)]) == 0, capsys.readouterr().err
 
 
+#: Two plug-in classes beside the scenario that inherit one ``name`` ("first_sample").
 TWINS = """
-from mrisim.geometry.pose import Pose
+from plugin_estimator import FirstSample
 
 
-class _Still:
-    name = "twin"
-
-    def reset(self, setup):
-        pass
-
-    def update(self, sample):
-        pass
-
-    def predict(self, t_s):
-        return Pose.identity()
-
-
-class First(_Still):
+class First(FirstSample):
     pass
 
 
-class Second(_Still):
+class Second(FirstSample):
     pass
 """
 
@@ -197,8 +185,8 @@ class Second(_Still):
 def test_two_plugins_of_one_name_are_refused_before_one_replaces_the_other(
     tmp_path, small_scenario, write_yaml, capsys
 ):
-    """Both classes say ``name = "twin"``: a plug-in's label is its class's ``name``, so the
-    two would share one entry of the results."""
+    """Both classes are named "first_sample": a plug-in's label is its class's ``name``, so
+    the two would share one entry of the results."""
     (tmp_path / "twin_plugins.py").write_text(TWINS)
     small_scenario["estimators"] = [
         {"kind": "twin_plugins:First"},
@@ -207,6 +195,6 @@ def test_two_plugins_of_one_name_are_refused_before_one_replaces_the_other(
     _check(
         tmp_path,
         write_yaml(small_scenario),
-        "estimator names must be unique; repeated: twin",
+        "estimator names must be unique; repeated: first_sample",
         capsys,
     )
