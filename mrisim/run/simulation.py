@@ -410,9 +410,7 @@ def score_estimator(
             raise
         except Exception as exc:  # a plug-in's constructor: it costs only itself
             raise EstimatorFailed(label, None, exc, stage="construction") from exc
-        return _score(
-            inputs, gold.image, gold.scorer, label, index, estimator, gold.noise, progress
-        )
+        return _score(inputs, gold, label, index, estimator, progress)
     except EstimatorFailed as exc:
         return EstimatorFailure(label, exc.message)
 
@@ -440,17 +438,15 @@ def run_result(inputs: RunInputs, gold: GoldStandard, outcomes: dict[int, Outcom
 
 def _score(
     inputs: RunInputs,
-    gold_image: NDArray[np.complex128],
-    scorer: ImageScorer,
+    gold: GoldStandard,
     label: str,
     index: int,
     estimator: Estimator,
-    noise: ThermalNoise | None,
     progress: bool,
 ) -> EstimatorResult:
     """One estimator's acquisition (through the coils, with its noise), reconstruction,
-    scores and hybrid pass."""
-    scanner = inputs.scanner
+    scores against ``gold`` and hybrid pass."""
+    scanner, noise, scorer, gold_image = inputs.scanner, gold.noise, gold.scorer, gold.image
     scan = ProspectiveScan(
         estimator, inputs.setup, inputs.all_samples, label=label, progress=progress
     )
